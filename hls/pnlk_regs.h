@@ -1,0 +1,57 @@
+// pnlk register map: generated from pysw/pnlk/hw/regmap.json by `pnlk regmap --write`; do not edit
+#ifndef PNLK_REGS_H
+#define PNLK_REGS_H
+
+#define PNLK_CORE_ID 0x504E4C4Bu
+#define PNLK_PROTO_MAJOR 1
+#define PNLK_PROTO_MINOR 0
+#define PNLK_MAX_LAYERS 8
+
+#define PNLK_REG_AP_CTRL 0x00  // HLS ap_ctrl_hs block control
+#define PNLK_AP_CTRL_AP_START_BIT 0
+#define PNLK_AP_CTRL_AP_DONE_BIT 1
+#define PNLK_AP_CTRL_AP_IDLE_BIT 2
+#define PNLK_AP_CTRL_AP_READY_BIT 3
+#define PNLK_AP_CTRL_AUTO_RESTART_BIT 7
+#define PNLK_REG_GIE 0x04  // global interrupt enable
+#define PNLK_REG_IER 0x08  // interrupt enable
+#define PNLK_IER_DONE_BIT 0
+#define PNLK_IER_READY_BIT 1
+#define PNLK_REG_ISR 0x0C  // interrupt status; writing 1 to a bit toggles it
+#define PNLK_ISR_DONE_BIT 0
+#define PNLK_ISR_READY_BIT 1
+#define PNLK_REG_MODE 0x10  // operation selected by the next ap_start
+#define PNLK_REG_NUM_POINTS 0x18  // number of points N of the next feature extraction
+#define PNLK_REG_STATUS 0x20  // result of the last operation and sticky bus errors
+#define PNLK_STATUS_ERR_BIT 0
+#define PNLK_STATUS_WEIGHTS_VALID_BIT 4
+#define PNLK_STATUS_BUSY_BIT 5
+#define PNLK_STATUS_START_IGNORED_BIT 8
+#define PNLK_STATUS_BAD_WRITE_BIT 9
+#define PNLK_REG_WORDS 0x24  // input-stream words accepted by the last operation
+#define PNLK_REG_WEIGHT_CRC 0x28  // CRC-32 of the words accepted by the last weight upload
+#define PNLK_REG_POINTS 0x2C  // points that went into the feature of the last extraction
+#define PNLK_REG_CYCLES_LO 0x30  // clock cycles from ap_start to ap_done of the last operation, low word
+#define PNLK_REG_CYCLES_HI 0x34  // clock cycles of the last operation, high word
+#define PNLK_REG_CORE_ID 0x40  // constant 'PNLK': identifies a pnlk core
+#define PNLK_REG_VERSION 0x44  // protocol version and core kind
+#define PNLK_VERSION_MINOR_BIT 0
+#define PNLK_VERSION_MAJOR_BIT 8
+#define PNLK_VERSION_KIND_BIT 16
+#define PNLK_REG_CFG_FORMAT 0x48  // fixed-point format and depth of this build
+#define PNLK_CFG_FORMAT_W_BIT 0
+#define PNLK_CFG_FORMAT_F_BIT 8
+#define PNLK_CFG_FORMAT_LAYERS_BIT 16
+#define PNLK_REG_CFG_DIM 0x50  // layer widths: CFG_DIM[l] = D_l for l = 0..L (D_0 = 3); 0 past L
+#define PNLK_REG_CFG_DIM_COUNT 9
+#define PNLK_REG_CFG_PAR 0x80  // multipliers per layer: CFG_PAR[l-1] = B_l for l = 1..L; 0 past L
+#define PNLK_REG_CFG_PAR_COUNT 8
+
+#define PNLK_ERR_OK 0
+#define PNLK_ERR_EARLY_TLAST 1
+#define PNLK_ERR_MISSING_TLAST 2
+#define PNLK_ERR_ZERO_POINTS 3
+#define PNLK_ERR_BAD_MODE 4
+#define PNLK_ERR_NO_WEIGHTS 5
+
+#endif  // PNLK_REGS_H

@@ -1,0 +1,28 @@
+"""pnlk: co-simulation framework and reference implementation of a PointNetLK FPGA accelerator.
+
+The core package needs numpy alone (it runs on a PYNQ board); torch, the simulator and plotting
+are imported only by the modules that need them.
+"""
+
+from __future__ import annotations
+
+from .errors import DeviceError, DeviceTimeout, InputError, PnlkError, WeightsError
+from .quant import FixedPoint
+from .model import Weights, FoldedWeights, fold_batchnorm, load_weights, random_weights
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "DeviceError",
+    "DeviceTimeout",
+    "FixedPoint",
+    "FoldedWeights",
+    "InputError",
+    "PnlkError",
+    "Weights",
+    "WeightsError",
+    "fold_batchnorm",
+    "load_weights",
+    "random_weights",
+    "__version__",
+]

@@ -1,0 +1,145 @@
+"""The word protocol of the core's AXI4-Stream ports (docs/protocol.md), as code.
+
+Every word carries one W-bit two's-complement value sign-extended to 32 bits.
+
+* mode 0, weight initialisation: for each layer, W' row-major (D_l x D_{l-1}), then b' (D_l);
+  TLAST on the last word. Reply: one ack word (see :func:`expected_ack`).
+* mode 1, feature extraction of N points: x0 y0 z0 x1 ... (3N words), TLAST on the last.
+  Reply: K words of the global feature, TLAST on the last.
+"""
+
+from __future__ import annotations
+
+import zlib
+
+import numpy as np
+
+from ..errors import DeviceError, InputError
+from .regmap import regmap
+
+MODE_WEIGHTS = 0
+MODE_FEATURES = 1
+
+#: Ack word layout: bit 31 always set (the ack is never 0), bits 30:28 the error code, bits 27:0
+#: the low 28 bits of the CRC-32 of the accepted words.
+ACK_TAG = 1 << 31
+ACK_ERR_SHIFT = 28
+ACK_CRC_MASK = (1 << 28) - 1
+
+
+def to_words(values: np.ndarray, bits: int) -> np.ndarray:
+    """Signed W-bit integers -> uint32 words (sign-extended). Values must fit W bits."""
+    v = np.asarray(values, dtype=np.int64).ravel()
+    lo, hi = -(1 << (bits - 1)), (1 << (bits - 1)) - 1
+    if v.size and (v.min() < lo or v.max() > hi):
+        raise InputError(f"values do not fit {bits}-bit words: range [{v.min()}, {v.max()}]")
+    return (v & 0xFFFFFFFF).astype(np.uint32)
+
+
+def from_words(words: np.ndarray, bits: int) -> np.ndarray:
+    """uint32 words -> signed int64 values, checking each is a proper W-bit sign extension."""
+    w = np.asarray(words, dtype=np.uint32).astype(np.int64)
+    v = np.where(w >= (1 << 31), w - (1 << 32), w)
+    lo, hi = -(1 << (bits - 1)), (1 << (bits - 1)) - 1
+    bad = (v < lo) | (v > hi)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise DeviceError(
+            f"reply word {i} = 0x{int(w[i]):08X} is not a sign-extended {bits}-bit value: "
+            "the core and the driver disagree on W, or the reply is corrupt"
+        )
+    return v
+
+
+def weight_word_count(widths) -> int:
+    """Words of a weight upload: sum over layers of D_l * D_{l-1} + D_l."""
+    widths = [int(d) for d in widths]
+    return sum(a * b + b for a, b in zip(widths[:-1], widths[1:]))
+
+
+def pack_weights(qnet) -> np.ndarray:
+    """The mode-0 frame of a :class:`pnlk.quant.QuantizedNet`: per layer W' row-major, then b'."""
+    parts = []
+    for w, b in zip(qnet.weights, qnet.biases):
+        parts.append(np.asarray(w, dtype=np.int64).ravel())
+        parts.append(np.asarray(b, dtype=np.int64).ravel())
+    return to_words(np.concatenate(parts), qnet.fmt.bits)
+
+
+def unpack_weights(words: np.ndarray, widths, bits: int) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Inverse of :func:`pack_weights`: (weights, biases) int64 lists."""
+    widths = [int(d) for d in widths]
+    n = weight_word_count(widths)
+    if len(words) != n:
+        raise InputError(f"a weight frame for widths {widths} has {n} words, got {len(words)}")
+    v = from_words(words, bits)
+    ws, bs, k = [], [], 0
+    for a, b in zip(widths[:-1], widths[1:]):
+        ws.append(v[k:k + a * b].reshape(b, a))
+        k += a * b
+        bs.append(v[k:k + b])
+        k += b
+    return ws, bs
+
+
+def pack_points(points_q: np.ndarray, bits: int) -> np.ndarray:
+    """The mode-1 frame of integer points (N, 3): x0 y0 z0 x1 y1 z1 ..."""
+    p = np.asarray(points_q, dtype=np.int64)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise InputError(f"points must be (N, 3), got {p.shape}")
+    return to_words(p, bits)
+
+
+def unpack_points(words: np.ndarray, bits: int) -> np.ndarray:
+    if len(words) % 3:
+        raise InputError(f"a point frame has a multiple of 3 words, got {len(words)}")
+    return from_words(words, bits).reshape(-1, 3)
+
+
+def unpack_features(words: np.ndarray, dim: int, bits: int) -> np.ndarray:
+    """The K-word reply of mode 1 -> int64 (K,). Features are ReLU outputs, so never negative."""
+    if len(words) != dim:
+        raise DeviceError(f"expected a {dim}-word feature reply, got {len(words)} words")
+    v = from_words(words, bits)
+    if (v < 0).any():
+        raise DeviceError("feature reply holds negative values: features are ReLU outputs >= 0")
+    return v
+
+
+def crc32_words(words: np.ndarray) -> int:
+    """CRC-32 (zlib, IEEE 802.3) of 32-bit words taken as little-endian bytes."""
+    return zlib.crc32(np.asarray(words, dtype="<u4").tobytes()) & 0xFFFFFFFF
+
+
+def make_ack(error: int, crc: int) -> int:
+    return ACK_TAG | ((error & 0x7) << ACK_ERR_SHIFT) | (crc & ACK_CRC_MASK)
+
+
+def expected_ack(words: np.ndarray) -> int:
+    """The ack a correct upload of ``words`` earns: error 0 and the CRC of all its words."""
+    return make_ack(0, crc32_words(words))
+
+
+def decode_ack(ack: int) -> tuple[int, int]:
+    """(error code, low 28 CRC bits) of an ack word; raises DeviceError if it is no ack at all."""
+    ack = int(ack) & 0xFFFFFFFF
+    if not ack & ACK_TAG:
+        raise DeviceError(f"weight upload reply 0x{ack:08X} is not an ack (bit 31 clear)")
+    return (ack >> ACK_ERR_SHIFT) & 0x7, ack & ACK_CRC_MASK
+
+
+def check_ack(ack: int, words: np.ndarray) -> None:
+    """Raise a DeviceError that says what went wrong if ``ack`` is not the ack of ``words``."""
+    err, crc = decode_ack(ack)
+    if err:
+        rm = regmap()
+        raise DeviceError(
+            f"weight upload failed: the core reported ERR_{rm.error_name(err)} "
+            f"({rm.error_doc(err)}); sent {len(words)} words"
+        )
+    want = expected_ack(words)
+    if int(ack) != want:
+        raise DeviceError(
+            f"weight upload corrupted: ack 0x{int(ack):08X} but the words sent give 0x{want:08X} "
+            "(CRC mismatch)"
+        )

@@ -1,0 +1,1 @@
+"""Running the RTL in Verilator under cocotb: toolchain set-up, cached builds, regressions."""

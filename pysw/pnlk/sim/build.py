@@ -1,0 +1,187 @@
+"""Build Verilator simulators once per configuration and run cocotb test modules against them.
+
+A build is keyed by a hash of its sources, parameters and flags; an up-to-date build directory is
+reused without calling Verilator again (cocotb's runner would re-run it every time).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import hashlib
+import json
+import os
+import sys
+import time
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import PnlkError
+from ..paths import build_dir as default_build_root
+from ..paths import repo_root
+from .toolchain import setup
+
+STAMP = ".pnlk-build.json"
+
+
+class SimulationError(PnlkError):
+    """A simulator build failed, or cocotb tests failed."""
+
+
+@dataclass
+class Build:
+    """A configured simulator: sources, top module and Verilog parameters."""
+
+    name: str
+    toplevel: str
+    sources: list[Path]
+    parameters: dict[str, str] = field(default_factory=dict)
+    build_args: list[str] = field(default_factory=list)
+    includes: list[Path] = field(default_factory=list)
+    waves: bool = False
+    root: Path | None = None
+
+    def key(self) -> str:
+        h = hashlib.sha256()
+        for src in sorted(self.sources) + sorted(self._include_files()):
+            h.update(str(src).encode())
+            h.update(Path(src).read_bytes())
+        h.update(json.dumps([self.toplevel, sorted(self.parameters.items()), self.build_args,
+                             self.waves], sort_keys=True).encode())
+        return h.hexdigest()[:16]
+
+    def _include_files(self) -> list[Path]:
+        files = []
+        for inc in self.includes:
+            files += [p for p in Path(inc).glob("*") if p.suffix in (".vh", ".svh", ".v")]
+        return files
+
+    @property
+    def directory(self) -> Path:
+        root = self.root or default_build_root()
+        return root / f"{self.name}{'-waves' if self.waves else ''}"
+
+    @property
+    def executable(self) -> Path:
+        return self.directory / self.toplevel
+
+    def is_current(self) -> bool:
+        stamp = self.directory / STAMP
+        if not (stamp.is_file() and self.executable.is_file()):
+            return False
+        try:
+            return json.loads(stamp.read_text()).get("key") == self.key()
+        except (OSError, ValueError):
+            return False
+
+    def ensure(self, log=print) -> "Build":
+        """Build unless an up-to-date build exists. Serialised across processes by a lock file."""
+        setup()
+        self.directory.mkdir(parents=True, exist_ok=True)
+        with _locked(self.directory / ".lock"):
+            if self.is_current():
+                return self
+            from cocotb_tools.runner import get_runner
+
+            log(f"[pnlk] building {self.name} (Verilator, top {self.toplevel}) in {self.directory}")
+            t0 = time.perf_counter()
+            runner = get_runner("verilator")
+            args = list(self.build_args)
+            if self.waves:
+                args += ["--trace-fst", "--trace-structs"]
+            try:
+                runner.build(
+                    sources=[str(s) for s in self.sources], hdl_toplevel=self.toplevel,
+                    build_dir=str(self.directory), parameters=self.parameters,
+                    includes=[str(i) for i in self.includes], build_args=args, waves=self.waves,
+                    always=True,
+                )
+            except (RuntimeError, SystemExit) as e:
+                raise SimulationError(f"Verilator build of {self.name} failed: {e}") from None
+            (self.directory / STAMP).write_text(json.dumps({"key": self.key(), "name": self.name,
+                                                            "parameters": self.parameters}))
+            log(f"[pnlk] built {self.name} in {time.perf_counter() - t0:.1f} s")
+        return self
+
+    def run(self, test_module: str, test_dir: Path | None = None, testcase: str | None = None,
+            extra_env: dict | None = None, seed: int | None = None,
+            results_name: str = "results.xml") -> "Results":
+        """Run a cocotb test module against this build; returns parsed results (never exits)."""
+        self.ensure()
+        from cocotb_tools.runner import get_runner
+
+        runner = get_runner("verilator")
+        env = {"PYTHONPATH": os.pathsep.join([str(test_dir or sim_dir())] + sys.path)}
+        env.update(extra_env or {})
+        results = self.directory / results_name
+        with contextlib.suppress(FileNotFoundError):
+            results.unlink()
+        # cocotb's runner calls sys.exit when tests fail under pytest; we read the file instead.
+        saved = os.environ.pop("PYTEST_CURRENT_TEST", None)
+        try:
+            runner.test(
+                test_module=test_module, hdl_toplevel=self.toplevel, hdl_toplevel_lang="verilog",
+                build_dir=str(self.directory),
+                test_dir=str(test_dir or sim_dir()), testcase=testcase, extra_env=env, seed=seed,
+                results_xml=str(results), waves=self.waves,
+            )
+        except SystemExit as e:
+            if not results.is_file():
+                raise SimulationError(f"the simulator exited with status {e.code} before writing "
+                                      f"results ({self.name}, {test_module})") from None
+        finally:
+            if saved is not None:
+                os.environ["PYTEST_CURRENT_TEST"] = saved
+        if not results.is_file():
+            raise SimulationError(f"no results from {test_module} on {self.name}")
+        return Results.parse(results)
+
+
+@dataclass
+class Results:
+    passed: list[str]
+    failed: dict[str, str]
+    skipped: list[str]
+
+    @classmethod
+    def parse(cls, path: Path) -> "Results":
+        passed, failed, skipped = [], {}, []
+        for case in ET.parse(path).getroot().iter("testcase"):
+            name = case.get("name", "?")
+            fail = case.find("failure")
+            if fail is None:
+                fail = case.find("error")
+            if fail is not None:
+                failed[name] = (fail.get("message") or fail.text or "failed").strip()
+            elif case.find("skipped") is not None:
+                skipped.append(name)
+            else:
+                passed.append(name)
+        return cls(passed, failed, skipped)
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed and bool(self.passed)
+
+    def raise_for_failures(self, what: str) -> None:
+        if not self.passed and not self.failed:
+            raise SimulationError(f"{what}: no cocotb test ran")
+        if self.failed:
+            lines = "\n".join(f"  {k}: {v}" for k, v in self.failed.items())
+            raise SimulationError(f"{what}: {len(self.failed)} cocotb test(s) failed:\n{lines}")
+
+
+@contextlib.contextmanager
+def _locked(path: Path):
+    with open(path, "w") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def sim_dir() -> Path:
+    """The checkout's sim/ folder: the cocotb testbenches."""
+    return repo_root() / "sim"

@@ -1,0 +1,92 @@
+"""Word packing, the ack and the register map as code."""
+
+from __future__ import annotations
+
+import zlib
+
+import numpy as np
+import pytest
+
+from pnlk import DeviceError, FixedPoint, InputError, random_weights
+from pnlk.hw import protocol, register_map
+from pnlk.hw import regmap as regmap_module
+from pnlk.quant import QuantizedNet
+
+
+def test_register_offsets_follow_design():
+    rm = register_map()
+    expect = {"AP_CTRL": 0x00, "GIE": 0x04, "IER": 0x08, "ISR": 0x0C, "MODE": 0x10, "NUM_POINTS": 0x18}
+    assert {k: rm[k].offset for k in expect} == expect
+    offsets = [r.at(i) for r in rm.registers for i in range(r.count)]
+    assert len(offsets) == len(set(offsets)), "overlapping registers"
+    assert max(offsets) < 1 << rm.addr_width
+    assert rm["AP_CTRL"].field("AP_IDLE").lsb == 2 and rm["STATUS"].field("ERR").mask == 0xF
+    assert rm["CFG_DIM"].count == rm.max_layers + 1 and rm["CFG_PAR"].count == rm.max_layers
+
+
+def test_generated_files_are_current():
+    stale = regmap_module.stale_files()
+    assert not stale, f"regenerate with `pnlk regmap --write`: {stale}"
+
+
+def test_weight_frame_layout():
+    qnet = QuantizedNet(random_weights((3, 4, 5), seed=1).fold(), FixedPoint(20))
+    words = protocol.pack_weights(qnet)
+    assert words.dtype == np.uint32
+    assert len(words) == protocol.weight_word_count((3, 4, 5)) == 3 * 4 + 4 + 4 * 5 + 5
+    # layer 1: W' row-major then b'
+    v = protocol.from_words(words, 20)
+    assert v[:12].tolist() == qnet.weights[0].ravel().tolist()
+    assert v[12:16].tolist() == qnet.biases[0].tolist()
+    ws, bs = protocol.unpack_weights(words, (3, 4, 5), 20)
+    assert all(np.array_equal(a, b) for a, b in zip(ws, qnet.weights))
+    assert all(np.array_equal(a, b) for a, b in zip(bs, qnet.biases))
+
+
+def test_sign_extension_and_range_checks():
+    w = protocol.to_words(np.array([-1, 5, -(1 << 15), (1 << 15) - 1]), 16)
+    assert w.tolist() == [0xFFFFFFFF, 5, 0xFFFF8000, 0x7FFF]
+    assert protocol.from_words(w, 16).tolist() == [-1, 5, -(1 << 15), (1 << 15) - 1]
+    with pytest.raises(InputError, match="do not fit"):
+        protocol.to_words(np.array([1 << 15]), 16)
+    with pytest.raises(DeviceError, match="sign-extended"):
+        protocol.from_words(np.array([0x00008000], dtype=np.uint32), 16)
+
+
+def test_points_and_features():
+    p = np.array([[1, -2, 3], [-4, 5, -6]])
+    assert protocol.unpack_points(protocol.pack_points(p, 24), 24).tolist() == p.tolist()
+    with pytest.raises(InputError):
+        protocol.pack_points(np.zeros((2, 2), dtype=np.int64), 24)
+    assert protocol.unpack_features(np.array([0, 7], dtype=np.uint32), 2, 24).tolist() == [0, 7]
+    with pytest.raises(DeviceError, match="2-word"):
+        protocol.unpack_features(np.array([0], dtype=np.uint32), 2, 24)
+    with pytest.raises(DeviceError, match="negative"):
+        protocol.unpack_features(np.array([0xFFFFFFFF, 0], dtype=np.uint32), 2, 24)
+
+
+def test_ack_detects_short_long_and_corrupt():
+    words = np.arange(1000, dtype=np.uint32) * 2654435761
+    crc = zlib.crc32(words.astype("<u4").tobytes())
+    assert protocol.crc32_words(words) == crc
+    ack = protocol.expected_ack(words)
+    assert ack & 0x80000000 and ack != 0 and ack & 0x0FFFFFFF == crc & 0x0FFFFFFF
+    protocol.check_ack(ack, words)
+    # short: the core saw fewer words and says so
+    short = protocol.make_ack(1, protocol.crc32_words(words[:500]))
+    with pytest.raises(DeviceError, match="EARLY_TLAST"):
+        protocol.check_ack(short, words)
+    # long / lost TLAST
+    with pytest.raises(DeviceError, match="MISSING_TLAST"):
+        protocol.check_ack(protocol.make_ack(2, crc), words)
+    # corrupted word: no error flag, CRC mismatch
+    bad = words.copy()
+    bad[10] ^= 1
+    with pytest.raises(DeviceError, match="CRC mismatch"):
+        protocol.check_ack(protocol.expected_ack(bad), words)
+    with pytest.raises(DeviceError, match="not an ack"):
+        protocol.check_ack(0, words)
+
+
+def test_crc_of_zero_words_is_still_a_nonzero_ack():
+    assert protocol.expected_ack(np.zeros(0, dtype=np.uint32)) == 0x80000000
