@@ -28,23 +28,23 @@
 #define PNLK_STATUS_BUSY_BIT 5
 #define PNLK_STATUS_START_IGNORED_BIT 8
 #define PNLK_STATUS_BAD_WRITE_BIT 9
-#define PNLK_REG_WORDS 0x24  // input-stream words accepted by the last operation
-#define PNLK_REG_WEIGHT_CRC 0x28  // CRC-32 of the words accepted by the last weight upload
-#define PNLK_REG_POINTS 0x2C  // points that went into the feature of the last extraction
-#define PNLK_REG_CYCLES_LO 0x30  // clock cycles from ap_start to ap_done of the last operation, low word
-#define PNLK_REG_CYCLES_HI 0x34  // clock cycles of the last operation, high word
-#define PNLK_REG_CORE_ID 0x40  // constant 'PNLK': identifies a pnlk core
-#define PNLK_REG_VERSION 0x44  // protocol version and core kind
+#define PNLK_REG_WORDS 0x28  // input-stream words accepted by the last operation
+#define PNLK_REG_WEIGHT_CRC 0x30  // CRC-32 of the words accepted by the last weight upload
+#define PNLK_REG_POINTS 0x38  // points that went into the feature of the last extraction
+#define PNLK_REG_CYCLES_LO 0x40  // clock cycles from ap_start to ap_done of the last operation, low word
+#define PNLK_REG_CYCLES_HI 0x48  // clock cycles of the last operation, high word
+#define PNLK_REG_CORE_ID 0x50  // constant 'PNLK': identifies a pnlk core
+#define PNLK_REG_VERSION 0x58  // protocol version and core kind
 #define PNLK_VERSION_MINOR_BIT 0
 #define PNLK_VERSION_MAJOR_BIT 8
 #define PNLK_VERSION_KIND_BIT 16
-#define PNLK_REG_CFG_FORMAT 0x48  // fixed-point format and depth of this build
+#define PNLK_REG_CFG_FORMAT 0x60  // fixed-point format and depth of this build
 #define PNLK_CFG_FORMAT_W_BIT 0
 #define PNLK_CFG_FORMAT_F_BIT 8
 #define PNLK_CFG_FORMAT_LAYERS_BIT 16
-#define PNLK_REG_CFG_DIM 0x50  // layer widths: CFG_DIM[l] = D_l for l = 0..L (D_0 = 3); 0 past L
+#define PNLK_REG_CFG_DIM 0x68  // layer widths: CFG_DIM[l] = D_l for l = 0..L (D_0 = 3); 0 past L
 #define PNLK_REG_CFG_DIM_COUNT 9
-#define PNLK_REG_CFG_PAR 0x80  // multipliers per layer: CFG_PAR[l-1] = B_l for l = 1..L; 0 past L
+#define PNLK_REG_CFG_PAR 0xB0  // multipliers per layer: CFG_PAR[l-1] = B_l for l = 1..L; 0 past L
 #define PNLK_REG_CFG_PAR_COUNT 8
 
 #define PNLK_ERR_OK 0

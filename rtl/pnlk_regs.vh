@@ -27,23 +27,23 @@ localparam integer REG_STATUS_WEIGHTS_VALID_BIT = 4;
 localparam integer REG_STATUS_BUSY_BIT = 5;
 localparam integer REG_STATUS_START_IGNORED_BIT = 8;
 localparam integer REG_STATUS_BAD_WRITE_BIT = 9;
-localparam [7:0] REG_WORDS = 8'h24;  // input-stream words accepted by the last operation
-localparam [7:0] REG_WEIGHT_CRC = 8'h28;  // CRC-32 of the words accepted by the last weight upload
-localparam [7:0] REG_POINTS = 8'h2C;  // points that went into the feature of the last extraction
-localparam [7:0] REG_CYCLES_LO = 8'h30;  // clock cycles from ap_start to ap_done of the last operation, low word
-localparam [7:0] REG_CYCLES_HI = 8'h34;  // clock cycles of the last operation, high word
-localparam [7:0] REG_CORE_ID = 8'h40;  // constant 'PNLK': identifies a pnlk core
-localparam [7:0] REG_VERSION = 8'h44;  // protocol version and core kind
+localparam [7:0] REG_WORDS = 8'h28;  // input-stream words accepted by the last operation
+localparam [7:0] REG_WEIGHT_CRC = 8'h30;  // CRC-32 of the words accepted by the last weight upload
+localparam [7:0] REG_POINTS = 8'h38;  // points that went into the feature of the last extraction
+localparam [7:0] REG_CYCLES_LO = 8'h40;  // clock cycles from ap_start to ap_done of the last operation, low word
+localparam [7:0] REG_CYCLES_HI = 8'h48;  // clock cycles of the last operation, high word
+localparam [7:0] REG_CORE_ID = 8'h50;  // constant 'PNLK': identifies a pnlk core
+localparam [7:0] REG_VERSION = 8'h58;  // protocol version and core kind
 localparam integer REG_VERSION_MINOR_BIT = 0;
 localparam integer REG_VERSION_MAJOR_BIT = 8;
 localparam integer REG_VERSION_KIND_BIT = 16;
-localparam [7:0] REG_CFG_FORMAT = 8'h48;  // fixed-point format and depth of this build
+localparam [7:0] REG_CFG_FORMAT = 8'h60;  // fixed-point format and depth of this build
 localparam integer REG_CFG_FORMAT_W_BIT = 0;
 localparam integer REG_CFG_FORMAT_F_BIT = 8;
 localparam integer REG_CFG_FORMAT_LAYERS_BIT = 16;
-localparam [7:0] REG_CFG_DIM = 8'h50;  // layer widths: CFG_DIM[l] = D_l for l = 0..L (D_0 = 3); 0 past L
+localparam [7:0] REG_CFG_DIM = 8'h68;  // layer widths: CFG_DIM[l] = D_l for l = 0..L (D_0 = 3); 0 past L
 localparam integer REG_CFG_DIM_COUNT = 9;
-localparam [7:0] REG_CFG_PAR = 8'h80;  // multipliers per layer: CFG_PAR[l-1] = B_l for l = 1..L; 0 past L
+localparam [7:0] REG_CFG_PAR = 8'hB0;  // multipliers per layer: CFG_PAR[l-1] = B_l for l = 1..L; 0 past L
 localparam integer REG_CFG_PAR_COUNT = 8;
 
 localparam [3:0] ERR_OK = 4'd0;
