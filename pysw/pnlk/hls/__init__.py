@@ -1,0 +1,32 @@
+"""The HLS core (hls/): configurations and its g++ C-simulation.
+
+Nothing here needs AMD tools: the C-simulation compiles hls/ with g++ and the Xilinx ap_types
+headers that the hls4ml package ships. Synthesis, co-simulation and bitstreams are the Tcl flows
+described in hls/README.md.
+"""
+
+from __future__ import annotations
+
+from .csim import (
+    LAST,
+    CsimBuild,
+    CsimRun,
+    HlsBuildError,
+    HlsConfig,
+    Op,
+    OpResult,
+    ap_types_dir,
+    default_par,
+)
+
+__all__ = [
+    "LAST",
+    "CsimBuild",
+    "CsimRun",
+    "HlsBuildError",
+    "HlsConfig",
+    "Op",
+    "OpResult",
+    "ap_types_dir",
+    "default_par",
+]

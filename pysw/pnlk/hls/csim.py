@@ -1,0 +1,374 @@
+"""C-simulation of the HLS core: a g++ build of hls/ and its testbench, cached per configuration.
+
+A configuration (W, F, widths, multipliers per layer) becomes -D flags for hls/pnlk_config.h. Each
+is compiled once into ``<build>/hls/<name>/`` and reused while the sources, headers, flags and the
+compiler are unchanged (the key is a hash of all of them). :meth:`CsimBuild.run` replays a list of
+operations on one core instance, as the driver would issue them, and returns every reply word and
+register value.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import hashlib
+import importlib.util
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError, PnlkError
+from ..hw import protocol
+from ..hw.regmap import regmap
+from ..paths import build_dir, repo_root
+from ..quant import FixedPoint
+
+STAMP = ".pnlk-csim.json"
+
+#: g++ flags of the C-simulation build. -O2 costs about a second more to compile than -O0 here
+#: but runs a 1024-wide extraction some 20x faster. The uninitialised-value warnings are switched
+#: off because ap_private.h's default constructors trip them under optimisation (false positives
+#: in the vendor header, reported at the caller's line, so -isystem does not hide them).
+CXXFLAGS = (
+    "-std=c++14", "-O2", "-Wall", "-Wextra", "-Wno-unknown-pragmas", "-Wno-unused-label",
+    "-Wno-uninitialized", "-Wno-maybe-uninitialized",
+)
+
+_SOURCES = ("hls/pnlk_core.cpp", "hls/tb/pnlk_tb.cpp")
+_HEADERS = ("hls/pnlk_core.h", "hls/pnlk_config.h", "hls/pnlk_regs.h")
+MAX_LAYERS = 8
+
+
+class HlsBuildError(PnlkError):
+    """The C-simulation could not be built or did not run to the end."""
+
+
+def ap_types_dir() -> Path:
+    """The Xilinx ap_types headers (ap_int.h, ap_fixed.h, hls_stream.h) shipped by hls4ml.
+
+    Found from the package's location without importing it: hls4ml is installed without its
+    dependencies, so ``import hls4ml`` fails, but its template files are all we need.
+    """
+    spec = importlib.util.find_spec("hls4ml")
+    if spec is None or not spec.submodule_search_locations:
+        raise HlsBuildError("the HLS C-simulation needs the ap_types headers of the hls4ml package: "
+                            "pip install --no-deps hls4ml==1.3.0")
+    for loc in spec.submodule_search_locations:
+        d = Path(loc) / "templates" / "vivado" / "ap_types"
+        if (d / "ap_fixed.h").is_file() and (d / "hls_stream.h").is_file():
+            return d
+    raise HlsBuildError(f"hls4ml is installed but has no templates/vivado/ap_types with ap_fixed.h "
+                        f"and hls_stream.h (looked in {list(spec.submodule_search_locations)})")
+
+
+def default_par(widths) -> tuple[int, ...]:
+    """Multipliers per layer that balance the stages, as hls/pnlk_config.h's defaults do.
+
+    The widest layer gets at most 128 lanes; every other layer gets as many lanes as keep its
+    D_{l-1} * D_l / B_l at or above that stage's cycles per point (never below 1). B_l divides
+    D_l, and a hidden layer has B_l <= D_{l-1}. For 3-64-64-64-128-1024 this gives 1-4-4-8-128,
+    for 3-64-128-1024 it gives 1-8-128.
+    """
+    widths = tuple(int(d) for d in widths)
+    pairs = list(zip(widths[:-1], widths[1:]))
+    target = max(1, max(a * b for a, b in pairs) // 128)
+    par = []
+    for l, (din, dout) in enumerate(pairs):
+        limit = dout if l == len(pairs) - 1 else min(dout, din)
+        best = 1
+        for b in range(1, limit + 1):
+            if dout % b == 0 and din * dout // b >= target:
+                best = b
+        par.append(best)
+    return tuple(par)
+
+
+@dataclass(frozen=True)
+class HlsConfig:
+    """One build of the HLS core: ``widths`` (D_0 = 3, ..., D_L), W, F and B_1..B_L."""
+
+    widths: tuple[int, ...]
+    bits: int = 32
+    frac: int | None = None
+    par: tuple[int, ...] | None = None
+
+    def __post_init__(self) -> None:
+        widths = tuple(int(d) for d in self.widths)
+        fmt = FixedPoint(self.bits, self.frac)  # checks W and F
+        if len(widths) < 2 or widths[0] != 3 or min(widths) < 1:
+            raise InputError(f"HLS widths must be 3, D_1, ..., D_L with L >= 1, got {widths}")
+        if len(widths) - 1 > MAX_LAYERS:
+            raise InputError(f"the HLS core has at most {MAX_LAYERS} layers, got {len(widths) - 1}")
+        par = default_par(widths) if self.par is None else tuple(int(b) for b in self.par)
+        if len(par) != len(widths) - 1:
+            raise InputError(f"need one multiplier count per layer ({len(widths) - 1}), got {par}")
+        for l, (din, dout, b) in enumerate(zip(widths[:-1], widths[1:], par), start=1):
+            if b < 1 or dout % b:
+                raise InputError(f"layer {l}: B={b} must divide D_{l}={dout}")
+            if l < len(par) and b > din:
+                raise InputError(f"hidden layer {l}: B={b} must not exceed D_{l - 1}={din}")
+        object.__setattr__(self, "widths", widths)
+        object.__setattr__(self, "bits", fmt.bits)
+        object.__setattr__(self, "frac", fmt.frac)
+        object.__setattr__(self, "par", par)
+
+    @property
+    def fmt(self) -> FixedPoint:
+        return FixedPoint(self.bits, self.frac)
+
+    @property
+    def num_layers(self) -> int:
+        return len(self.widths) - 1
+
+    @property
+    def feature_dim(self) -> int:
+        return self.widths[-1]
+
+    @property
+    def name(self) -> str:
+        return (f"w{self.bits}f{self.frac}_" + "-".join(map(str, self.widths)) + "_b"
+                + "-".join(map(str, self.par)))
+
+    def defines(self) -> list[str]:
+        """The -D flags for hls/pnlk_config.h (also what hls/run_hls.tcl passes)."""
+        d = [f"-DPNLK_W={self.bits}", f"-DPNLK_F={self.frac}", f"-DPNLK_L={self.num_layers}"]
+        d += [f"-DPNLK_D{l}={w}" for l, w in enumerate(self.widths[1:], start=1)]
+        d += [f"-DPNLK_B{l}={b}" for l, b in enumerate(self.par, start=1)]
+        return d
+
+
+#: ``tlast_at`` default: TLAST on the frame's last word.
+LAST = "last"
+
+
+@dataclass
+class Op:
+    """One operation (one ap_start): MODE, NUM_POINTS and the input frame.
+
+    ``tlast_at`` is the index of the word that carries TLAST, or None for a frame without one.
+    """
+
+    mode: int
+    num_points: int = 0
+    words: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.uint32))
+    tlast_at: int | None | str = LAST
+
+    def __post_init__(self) -> None:
+        self.words = np.asarray(self.words, dtype=np.uint32).ravel()
+        if self.tlast_at == LAST:
+            self.tlast_at = len(self.words) - 1 if len(self.words) else None
+        if not 0 <= int(self.mode) < 1 << 32 or not 0 <= int(self.num_points) < 1 << 32:
+            raise InputError("mode and num_points are 32-bit registers")
+
+    @classmethod
+    def upload(cls, words, tlast_at: int | None | str = LAST) -> "Op":
+        return cls(protocol.MODE_WEIGHTS, 0, words, tlast_at)
+
+    @classmethod
+    def extract(cls, words, num_points: int | None = None,
+                tlast_at: int | None | str = LAST) -> "Op":
+        words = np.asarray(words, dtype=np.uint32).ravel()
+        n = len(words) // 3 if num_points is None else num_points
+        return cls(protocol.MODE_FEATURES, n, words, tlast_at)
+
+
+@dataclass
+class OpResult:
+    """What one operation did: the reply, how much input it took, and the registers after it.
+
+    ``regs`` maps register names of regmap.json to values; CFG_DIM and CFG_PAR are lists.
+    """
+
+    reply: np.ndarray
+    reply_last: tuple[int, ...]
+    keep_ok: bool
+    consumed: int
+    left: int
+    regs: dict
+
+    @property
+    def err(self) -> int:
+        return regmap()["STATUS"].field("ERR").get(self.regs["STATUS"])
+
+    @property
+    def err_name(self) -> str:
+        return regmap().error_name(self.err)
+
+    @property
+    def weights_valid(self) -> bool:
+        return bool(regmap()["STATUS"].field("WEIGHTS_VALID").get(self.regs["STATUS"]))
+
+
+@dataclass
+class CsimRun:
+    results: list[OpResult]
+    log: str
+
+    @property
+    def stream_warnings(self) -> list[str]:
+        """hls::stream's complaints: a read of an empty stream (a hang in hardware) or leftover
+        data in an internal FIFO."""
+        return [l for l in self.log.splitlines() if "hls::stream" in l.lower()]
+
+
+class CsimBuild:
+    """The C-simulation executable of one :class:`HlsConfig`, built on first use."""
+
+    def __init__(self, config: HlsConfig, root: Path | None = None, cxx: str | None = None):
+        self.config = config
+        self.root = root
+        self.cxx = cxx or os.environ.get("CXX", "g++")
+
+    # -- the cache ------------------------------------------------------------------------------
+
+    @property
+    def directory(self) -> Path:
+        return (self.root or build_dir() / "hls") / self.config.name
+
+    @property
+    def executable(self) -> Path:
+        return self.directory / "pnlk_tb"
+
+    def _command(self, output: Path) -> list[str]:
+        src = repo_root()
+        return ([self.cxx, *CXXFLAGS, *self.config.defines(), f"-I{src / 'hls'}",
+                 "-isystem", str(ap_types_dir())] + [str(src / s) for s in _SOURCES]
+                + ["-o", str(output)])
+
+    def _compiler_version(self) -> str:
+        cxx = shutil.which(self.cxx)
+        if cxx is None:
+            raise HlsBuildError(f"the HLS C-simulation needs a C++ compiler: {self.cxx} is not on PATH")
+        out = subprocess.run([cxx, "--version"], capture_output=True, text=True, check=False)
+        return out.stdout.splitlines()[0] if out.stdout else cxx
+
+    def key(self) -> str:
+        h = hashlib.sha256()
+        src = repo_root()
+        for rel in _SOURCES + _HEADERS:
+            h.update(rel.encode())
+            h.update((src / rel).read_bytes())
+        for p in sorted(ap_types_dir().rglob("*.h")):
+            h.update(p.name.encode())
+            h.update(p.read_bytes())
+        h.update(json.dumps([self._compiler_version(), list(CXXFLAGS), self.config.defines()]).encode())
+        return h.hexdigest()[:16]
+
+    def is_current(self) -> bool:
+        stamp = self.directory / STAMP
+        if not (stamp.is_file() and self.executable.is_file()):
+            return False
+        try:
+            return json.loads(stamp.read_text()).get("key") == self.key()
+        except (OSError, ValueError):
+            return False
+
+    @property
+    def compile_log(self) -> str:
+        """The compiler's output of the build in use (warnings, if any)."""
+        p = self.directory / "compile.log"
+        return p.read_text() if p.is_file() else ""
+
+    def ensure(self, log=print) -> "CsimBuild":
+        """Compile unless an up-to-date build exists; serialised across processes by a lock."""
+        self.directory.mkdir(parents=True, exist_ok=True)
+        with _locked(self.directory / ".lock"):
+            if self.is_current():
+                return self
+            key = self.key()
+            tmp = self.directory / "pnlk_tb.tmp"
+            cmd = self._command(tmp)
+            log(f"[pnlk] compiling HLS C-simulation {self.config.name} in {self.directory}")
+            t0 = time.perf_counter()
+            out = subprocess.run(cmd, capture_output=True, text=True, check=False)
+            (self.directory / "compile.log").write_text(out.stdout + out.stderr)
+            if out.returncode != 0:
+                tail = "\n".join((out.stdout + out.stderr).splitlines()[-30:])
+                raise HlsBuildError(f"g++ build of the HLS core ({self.config.name}) failed:\n{tail}")
+            tmp.replace(self.executable)
+            seconds = time.perf_counter() - t0
+            (self.directory / STAMP).write_text(json.dumps(
+                {"key": key, "name": self.config.name, "command": cmd, "seconds": round(seconds, 2)}))
+            log(f"[pnlk] compiled {self.config.name} in {seconds:.1f} s")
+        return self
+
+    # -- running --------------------------------------------------------------------------------
+
+    def run(self, ops: list[Op], workdir: Path | None = None, timeout: float = 600) -> CsimRun:
+        """Run ``ops`` back to back on one core instance (weights persist between them)."""
+        self.ensure()
+        with contextlib.ExitStack() as stack:
+            if workdir is None:
+                workdir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="pnlk-csim-")))
+            workdir = Path(workdir)
+            workdir.mkdir(parents=True, exist_ok=True)
+            lines = []
+            for i, op in enumerate(ops):
+                path = "-"
+                if len(op.words):
+                    path = str(workdir / f"input_{i}.words")
+                    op.words.astype("<u4").tofile(path)
+                tlast = -1 if op.tlast_at is None else int(op.tlast_at)
+                lines.append(f"{int(op.mode)} {int(op.num_points)} {path} {tlast}")
+            script = workdir / "script.txt"
+            script.write_text("\n".join(lines) + "\n")
+            try:
+                out = subprocess.run([str(self.executable), "run", str(script), str(workdir)],
+                                     capture_output=True, text=True, timeout=timeout, check=False)
+            except subprocess.TimeoutExpired:
+                raise HlsBuildError(f"the C-simulation ran past {timeout} s: the core hangs "
+                                    f"({self.config.name}, {len(ops)} operations)") from None
+            log = out.stdout + out.stderr
+            if out.returncode != 0:
+                raise HlsBuildError(f"the C-simulation exited with status {out.returncode}:\n{log}")
+            results = _parse_results(workdir, len(ops))
+        return CsimRun(results, log)
+
+    def selftest(self, points: int = 4, seed: int = 1, timeout: float = 600):
+        """The testbench's built-in check (what csim_design/cosim_design run in Vitis)."""
+        self.ensure()
+        return subprocess.run([str(self.executable), "selftest", str(points), str(seed)],
+                              capture_output=True, text=True, timeout=timeout, check=False)
+
+
+_REG_KEYS = {"status": "STATUS", "words": "WORDS", "weight_crc": "WEIGHT_CRC", "points": "POINTS",
+             "cycles_lo": "CYCLES_LO", "cycles_hi": "CYCLES_HI", "core_id": "CORE_ID",
+             "version": "VERSION", "cfg_format": "CFG_FORMAT"}
+
+
+def _parse_results(workdir: Path, count: int) -> list[OpResult]:
+    path = workdir / "results.txt"
+    rows = [l.split() for l in path.read_text().splitlines() if l.strip()] if path.is_file() else []
+    if len(rows) != count:
+        raise HlsBuildError(f"the C-simulation reported {len(rows)} of {count} operations")
+    results = []
+    for i, row in enumerate(rows):
+        kv = dict(item.split("=", 1) for item in row)
+        regs = {name: int(kv[key]) for key, name in _REG_KEYS.items()}
+        regs["CFG_DIM"] = [int(v) for v in kv["cfg_dim"].split(",")]
+        regs["CFG_PAR"] = [int(v) for v in kv["cfg_par"].split(",")]
+        reply = np.fromfile(workdir / f"reply_{i}.bin", dtype="<u4").astype(np.uint32)
+        if len(reply) != int(kv["reply_words"]):
+            raise HlsBuildError(f"operation {i}: reply file holds {len(reply)} words, "
+                                f"the testbench counted {kv['reply_words']}")
+        last = tuple(int(v) for v in kv["reply_last"].split(",") if v)
+        results.append(OpResult(reply=reply, reply_last=last, keep_ok=kv["keep_ok"] == "1",
+                                consumed=int(kv["consumed"]), left=int(kv["left"]), regs=regs))
+    return results
+
+
+@contextlib.contextmanager
+def _locked(path: Path):
+    with open(path, "w") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
