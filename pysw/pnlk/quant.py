@@ -254,3 +254,33 @@ class QuantizedNet:
             stats.inputs = n_sat
             stats.input_count = pq.size
         return self.forward_int(pq, stats)
+
+
+def float_error_tolerance(folded, fmt: FixedPoint, points: np.ndarray,
+                          sigmas: float = 6.0) -> np.ndarray:
+    """Per-feature tolerance for |phi_fixed - phi_float|, derived from W and F, (K,).
+
+    Propagates the mean and variance of the fixed-point error along the actual cloud. With x
+    the float input of a layer and (mu, var) its input error, the pre-activation error is
+        W' e + dW x + db + r,   r uniform in (-2**-F, 0]  (the floor shift)
+    so mu' = W' mu + dW x + db - 2**-F / 2 and var' = (W' * W') var + 2**-2F / 12, with dW, db the
+    actual quantization errors of W', b' and inputs rounded to 2**-F (var 2**-2F / 12). A neuron
+    whose float pre-activation lies below -(|mu'| + sigmas * sd') is 0 in both (ReLU). The
+    tolerance of a feature is the largest |mu| + sigmas * sd over the points. Valid while nothing
+    saturates (the caller checks SaturationStats).
+    """
+    lsb = fmt.lsb
+    x = np.asarray(points, dtype=np.float64)
+    mu = np.zeros_like(x)
+    var = np.full_like(x, lsb * lsb / 12.0)
+    for w, b in zip(folded.weights, folded.biases):
+        dw = fmt.to_real(quantize(w, fmt)[0]) - w
+        db = fmt.to_real(quantize(b, fmt)[0]) - b
+        a = x @ w.T + b
+        mu = mu @ w.T + x @ dw.T + db - 0.5 * lsb
+        var = var @ (w * w).T + lsb * lsb / 12.0
+        off = a + np.abs(mu) + sigmas * np.sqrt(var) <= 0.0
+        mu[off] = 0.0
+        var[off] = 0.0
+        x = np.maximum(a, 0.0)
+    return (np.abs(mu) + sigmas * np.sqrt(var)).max(axis=0)

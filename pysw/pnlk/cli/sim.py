@@ -1,0 +1,76 @@
+"""``pnlk sim`` and ``pnlk lint``: the RTL core's cocotb regression and its lint."""
+
+from __future__ import annotations
+
+
+def add_parser(sub) -> None:
+    from ..sim.config import CONFIGS, DEFAULT_CONFIG
+
+    p = sub.add_parser("sim", help="build the RTL core in Verilator and run its cocotb regression",
+                       description="Build (once, cached) and run the cocotb regression of the "
+                                   "handwritten core; prints the ack, the bit-exact verdict, the "
+                                   "error against torch, cycles per point and co-simulation speed.")
+    p.add_argument("--config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS),
+                   help=f"core configuration (default {DEFAULT_CONFIG})")
+    p.add_argument("--weights", metavar="FILE", default=None,
+                   help="weights .npz whose widths match the configuration (default: the packaged "
+                        "model if it fits, else seeded random weights)")
+    p.add_argument("--points", type=int, default=1024, help="points of the throughput run (default 1024)")
+    p.add_argument("--test", default=None, help="run only this cocotb test")
+    p.add_argument("--waves", action="store_true", help="record an FST waveform (dump.fst in sim/)")
+    p.add_argument("--list", action="store_true", help="list the configurations and exit")
+    p.set_defaults(func=run)
+    lp = sub.add_parser("lint", help="verilator --lint-only -Wall on the RTL")
+    lp.add_argument("--config", action="append", choices=sorted(CONFIGS),
+                    help="configuration(s) whose parameters to lint with (default: all)")
+    lp.set_defaults(func=run_lint)
+
+
+def _weights_for(config, path):
+    from ..errors import WeightsError
+    from ..model import default_weights_path, load_weights
+
+    if path:
+        w = load_weights(path)
+        if w.widths != config.widths:
+            raise WeightsError(f"{path} has widths {w.widths}, but configuration {config.name} is "
+                               f"built for {config.widths}")
+        return path
+    default = default_weights_path()
+    if default.is_file() and load_weights(default).widths == config.widths:
+        return default
+    return None  # the bench uses seeded random weights
+
+
+def run(args) -> int:
+    import os
+
+    from ..errors import InputError
+    from ..sim.config import CONFIGS, get_config
+    from ..sim.regression import format_summary, run_regression
+
+    if args.list:
+        for c in CONFIGS.values():
+            print(f"{c.summary()}\n    {c.description}; stage cycles {c.stage_cycles()}")
+        return 0
+    if args.points < 16:
+        raise InputError("--points must be at least 16 (steady state is measured from two runs)")
+    config = get_config(args.config)
+    weights = _weights_for(config, args.weights)
+    print(f"[pnlk] {config.summary()}; weights: {weights or 'seeded random (seed 0)'}")
+    if args.waves:
+        os.environ["WAVES"] = "1"
+    results, figures = run_regression(config, weights=weights, perf_points=args.points,
+                                      waves=args.waves, testcase=args.test)
+    print(format_summary(config, results, figures))
+    return 0 if results.ok else 1
+
+
+def run_lint(args) -> int:
+    from ..sim.config import CONFIGS
+    from ..sim.lint import lint
+
+    for name in args.config or sorted(CONFIGS):
+        lint(CONFIGS[name])
+        print(f"lint clean: {CONFIGS[name].summary()}")
+    return 0

@@ -1,0 +1,529 @@
+// pnlk PointNet core: weight upload and streaming feature extraction over AXI4-Stream,
+// controlled over AXI4-Lite (docs/protocol.md). The layers form an inter-layer pipeline, one
+// engine per layer, and a max-pool keeps the K-word global feature; points are never stored.
+`resetall
+`timescale 1ns / 1ps
+`default_nettype none
+
+module pnlk_core #(
+    parameter W    = 32,                     // word width (16..32)
+    parameter F    = 15,                     // fraction bits
+    parameter L    = 5,                      // number of layers (1..8)
+    // layer widths D_0..D_8, 16 bits each, D_0 in the LSBs (entries past L are 0)
+    parameter [16*9-1:0] DIMS = {16'd0, 16'd0, 16'd0, 16'd1024, 16'd128, 16'd64, 16'd64,
+                                 16'd64, 16'd3},
+    // multipliers B_1..B_8 per layer, 16 bits each, B_1 in the LSBs
+    parameter [16*8-1:0] PAR = {16'd0, 16'd0, 16'd0, 16'd256, 16'd16, 16'd8, 16'd8, 16'd1}
+) (
+    input  wire         ap_clk,
+    input  wire         ap_rst_n,
+
+    // AXI4-Lite control
+    input  wire [7:0]   s_axi_control_AWADDR,
+    input  wire         s_axi_control_AWVALID,
+    output wire         s_axi_control_AWREADY,
+    input  wire [31:0]  s_axi_control_WDATA,
+    input  wire [3:0]   s_axi_control_WSTRB,
+    input  wire         s_axi_control_WVALID,
+    output wire         s_axi_control_WREADY,
+    output wire [1:0]   s_axi_control_BRESP,
+    output wire         s_axi_control_BVALID,
+    input  wire         s_axi_control_BREADY,
+    input  wire [7:0]   s_axi_control_ARADDR,
+    input  wire         s_axi_control_ARVALID,
+    output wire         s_axi_control_ARREADY,
+    output wire [31:0]  s_axi_control_RDATA,
+    output wire [1:0]   s_axi_control_RRESP,
+    output wire         s_axi_control_RVALID,
+    input  wire         s_axi_control_RREADY,
+
+    // AXI4-Stream input (weights or points)
+    input  wire [31:0]  s_axis_TDATA,
+    input  wire [3:0]   s_axis_TKEEP,
+    input  wire [3:0]   s_axis_TSTRB,
+    input  wire         s_axis_TVALID,
+    output wire         s_axis_TREADY,
+    input  wire         s_axis_TLAST,
+
+    // AXI4-Stream output (ack or features)
+    output wire [31:0]  m_axis_TDATA,
+    output wire [3:0]   m_axis_TKEEP,
+    output wire [3:0]   m_axis_TSTRB,
+    output wire         m_axis_TVALID,
+    input  wire         m_axis_TREADY,
+    output wire         m_axis_TLAST,
+
+    output wire         interrupt
+);
+
+`include "pnlk_regs.vh"
+
+// ------------------------------------------------------------------------------------------
+// configuration
+
+localparam IDX_W = 16;
+
+function integer dim(input integer l);
+    dim = {16'd0, DIMS[16*l +: 16]};
+endfunction
+
+function integer par(input integer l);  // B_l, l = 1..L
+    par = {16'd0, PAR[16*(l-1) +: 16]};
+endfunction
+
+function integer weight_words(input integer n_layers);
+    integer l;
+    begin
+        weight_words = 0;
+        for (l = 1; l <= n_layers; l = l + 1) begin
+            weight_words = weight_words + dim(l - 1) * dim(l) + dim(l);
+        end
+    end
+endfunction
+
+localparam integer K       = dim(L);
+localparam integer BL      = par(L);
+localparam integer GL      = K / BL;
+localparam integer C_TOTAL = weight_words(L);
+localparam [31:0]  C_LAST  = C_TOTAL - 1;
+localparam LANE_W = $clog2(BL > 1 ? BL : 2);
+localparam integer GL_M1_I = GL - 1;
+localparam integer BL_M1_I = BL - 1;
+localparam [IDX_W-1:0]  GL_M1 = GL_M1_I[IDX_W-1:0];
+localparam [LANE_W-1:0] BL_M1 = BL_M1_I[LANE_W-1:0];
+
+integer ci;
+initial begin
+    if (L < 1 || L > REG_MAX_LAYERS) begin
+        $error("pnlk_core: L=%0d must be 1..%0d", L, REG_MAX_LAYERS);
+        $finish;
+    end
+    if (dim(0) != 3) begin
+        $error("pnlk_core: D_0 must be 3 (x, y, z), got %0d", dim(0));
+        $finish;
+    end
+    if (W < 16 || W > 32) begin
+        $error("pnlk_core: W=%0d must be 16..32", W);
+        $finish;
+    end
+    for (ci = 1; ci <= L; ci = ci + 1) begin
+        if (dim(ci) < 1 || par(ci) < 1) begin
+            $error("pnlk_core: layer %0d needs D and B >= 1 (D=%0d, B=%0d)", ci, dim(ci), par(ci));
+            $finish;
+        end
+    end
+end
+
+wire rst = !ap_rst_n;
+
+// ------------------------------------------------------------------------------------------
+// control registers
+
+wire        ap_start;
+wire        done_pulse;
+wire [31:0] mode;
+wire [31:0] num_points;
+
+reg  [3:0]  st_err_reg;
+reg         weights_valid_reg;
+reg  [31:0] st_words_reg, st_crc_reg, st_points_reg;
+reg  [63:0] st_cycles_reg;
+
+wire [32*9-1:0] cfg_dim;
+wire [32*8-1:0] cfg_par;
+genvar gi;
+generate
+    for (gi = 0; gi < 9; gi = gi + 1) begin : gen_cfg_dim
+        assign cfg_dim[32*gi +: 32] = (gi <= L) ? {16'd0, DIMS[16*gi +: 16]} : 32'd0;
+    end
+    for (gi = 0; gi < 8; gi = gi + 1) begin : gen_cfg_par
+        assign cfg_par[32*gi +: 32] = (gi < L) ? {16'd0, PAR[16*gi +: 16]} : 32'd0;
+    end
+endgenerate
+
+localparam [7:0] W_BYTE = W[7:0];
+localparam [7:0] F_BYTE = F[7:0];
+localparam [3:0] L_NIB  = L[3:0];
+
+localparam [3:0] S_IDLE = 4'd0, S_WLOAD = 4'd1, S_CLEAR = 4'd2, S_EXTRACT = 4'd3,
+                 S_DRAIN = 4'd4, S_OUT_ACK = 4'd5, S_OUT_FEAT = 4'd6, S_DONE = 4'd7;
+
+reg [3:0] state_reg;
+reg       op_weights_reg;                    // the running operation is a weight upload
+wire      core_idle = (state_reg == S_IDLE);
+// ap_done in the last cycle of an operation, so ap_start is cleared before the core is idle
+assign    done_pulse = (state_reg == S_DONE);
+
+pnlk_axil_regs #(
+    .ADDR_W(8)
+) u_regs (
+    .clk(ap_clk),
+    .rst(rst),
+    .s_axi_awaddr(s_axi_control_AWADDR),
+    .s_axi_awvalid(s_axi_control_AWVALID),
+    .s_axi_awready(s_axi_control_AWREADY),
+    .s_axi_wdata(s_axi_control_WDATA),
+    .s_axi_wstrb(s_axi_control_WSTRB),
+    .s_axi_wvalid(s_axi_control_WVALID),
+    .s_axi_wready(s_axi_control_WREADY),
+    .s_axi_bresp(s_axi_control_BRESP),
+    .s_axi_bvalid(s_axi_control_BVALID),
+    .s_axi_bready(s_axi_control_BREADY),
+    .s_axi_araddr(s_axi_control_ARADDR),
+    .s_axi_arvalid(s_axi_control_ARVALID),
+    .s_axi_arready(s_axi_control_ARREADY),
+    .s_axi_rdata(s_axi_control_RDATA),
+    .s_axi_rresp(s_axi_control_RRESP),
+    .s_axi_rvalid(s_axi_control_RVALID),
+    .s_axi_rready(s_axi_control_RREADY),
+    .ap_start(ap_start),
+    .ap_done(done_pulse),
+    .ap_idle(core_idle),
+    .mode(mode),
+    .num_points(num_points),
+    .interrupt(interrupt),
+    .st_err(st_err_reg),
+    .st_weights_valid(weights_valid_reg),
+    .st_words(st_words_reg),
+    .st_crc(st_crc_reg),
+    .st_points(st_points_reg),
+    .st_cycles(st_cycles_reg),
+    .cfg_format({12'd0, L_NIB, F_BYTE, W_BYTE}),
+    .cfg_dim(cfg_dim),
+    .cfg_par(cfg_par),
+    .cfg_kind(8'd1)
+);
+
+// ------------------------------------------------------------------------------------------
+// CRC-32 (reflected 0xEDB88320), one 32-bit word per cycle, byte 0 = bits 7:0 first
+
+function [31:0] crc32_word(input [31:0] crc, input [31:0] data);
+    integer i;
+    reg [31:0] c;
+    begin
+        c = crc;
+        for (i = 0; i < 32; i = i + 1) begin
+            c = (c[0] ^ data[i]) ? ((c >> 1) ^ 32'hEDB88320) : (c >> 1);
+        end
+        crc32_word = c;
+    end
+endfunction
+
+// ------------------------------------------------------------------------------------------
+// layer pipeline interconnect: index l is the input port of layer l (0-based)
+
+wire [L:0]           x_we;
+wire [IDX_W*(L+1)-1:0] x_waddr;
+wire [W*(L+1)-1:0]   x_wdata;
+wire [L:0]           x_commit;
+wire [L:0]           x_release;
+wire [L-1:0]         load_en;
+wire [L-1:0]         load_last;
+
+wire                 res_valid;
+wire [IDX_W-1:0]     res_group;
+wire                 res_last;
+wire [BL*W-1:0]      res_data;
+
+reg  [3:0]           ld_layer_reg;           // layer the next weight word belongs to
+wire [L-1:0]         cur_layer;              // one-hot of ld_layer_reg
+reg                  load_start;
+reg                  flow_reset;
+
+wire                 in_hs = s_axis_TVALID && s_axis_TREADY;
+
+generate
+    for (gi = 0; gi < L; gi = gi + 1) begin : gen_layer
+        localparam integer LAST = (gi == L - 1) ? 1 : 0;
+        localparam integer LB = par(gi + 1);
+        wire                 l_res_valid;
+        wire [IDX_W-1:0]     l_res_group;
+        wire                 l_res_last;
+        wire [LB*W-1:0]      l_res_data;
+
+        assign cur_layer[gi] = (ld_layer_reg == gi);
+        assign load_en[gi] = in_hs && (state_reg == S_WLOAD) && cur_layer[gi];
+
+        pnlk_layer #(
+            .W(W),
+            .F(F),
+            .D_IN(dim(gi)),
+            .D_OUT(dim(gi + 1)),
+            .B(par(gi + 1)),
+            .LAST(LAST),
+            .IDX_W(IDX_W)
+        ) u_layer (
+            .clk(ap_clk),
+            .rst(rst),
+            .load_start(load_start),
+            .load_en(load_en[gi]),
+            .load_data(s_axis_TDATA[W-1:0]),
+            .load_last(load_last[gi]),
+            .flow_reset(flow_reset),
+            .x_we(x_we[gi]),
+            .x_waddr(x_waddr[IDX_W*gi +: IDX_W]),
+            .x_wdata(x_wdata[W*gi +: W]),
+            .x_commit(x_commit[gi]),
+            .x_release(x_release[gi]),
+            .y_we(x_we[gi + 1]),
+            .y_waddr(x_waddr[IDX_W*(gi + 1) +: IDX_W]),
+            .y_wdata(x_wdata[W*(gi + 1) +: W]),
+            .y_commit(x_commit[gi + 1]),
+            .y_release((LAST != 0) ? 1'b0 : x_release[gi + 1]),
+            .res_valid(l_res_valid),
+            .res_group(l_res_group),
+            .res_last(l_res_last),
+            .res_data(l_res_data)
+        );
+
+        if (LAST != 0) begin : gen_last
+            assign res_valid = l_res_valid;
+            assign res_group = l_res_group;
+            assign res_last = l_res_last;
+            assign res_data = l_res_data;
+            assign x_release[L] = 1'b0;
+        end
+    end
+endgenerate
+
+// ------------------------------------------------------------------------------------------
+// max-pool
+
+reg  [IDX_W-1:0] clear_addr_reg;
+reg  [IDX_W-1:0] out_g_reg;
+reg  [LANE_W-1:0] out_lane_reg;
+wire [BL*W-1:0]  pool_rd;
+
+pnlk_maxpool #(
+    .W(W),
+    .B(BL),
+    .G(GL),
+    .IDX_W(IDX_W)
+) u_pool (
+    .clk(ap_clk),
+    .clear_en(state_reg == S_CLEAR),
+    .clear_addr(clear_addr_reg),
+    .upd_en(res_valid && weights_valid_reg),
+    .upd_group(res_group),
+    .upd_data(res_data),
+    .rd_group(out_g_reg),
+    .rd_data(pool_rd)
+);
+
+// ------------------------------------------------------------------------------------------
+// operation control
+
+reg  [31:0] n_reg;                           // points requested
+reg  [33:0] widx_reg;                        // input words accepted
+reg  [1:0]  k_reg;                           // coordinate within the point being loaded
+reg  [1:0]  credit_reg;                      // free input slots of layer 1
+reg  [31:0] pts_in_reg, pts_out_reg;
+reg  [31:0] crc_reg;
+reg  [3:0]  err_reg;
+reg  [63:0] cycles_reg;
+reg  [W-1:0] ld_word_reg;                    // loader -> layer 1 write port
+reg         ld_we_reg, ld_commit_reg;
+reg  [1:0]  ld_k_q;
+
+reg  [31:0] out_data_reg;
+reg         out_valid_reg, out_last_reg;
+wire        out_ready = !out_valid_reg || m_axis_TREADY;
+
+wire [33:0] words_expected = {n_reg, 1'b0} + {2'b00, n_reg};  // 3N
+wire        last_word_idx = (widx_reg == words_expected - 34'd1);
+
+// (not in the first upload cycle: the layers reset their load counters then)
+assign s_axis_TREADY = ((state_reg == S_WLOAD) && !load_start) ||
+                       ((state_reg == S_EXTRACT) && ((k_reg != 2'd0) || (credit_reg != 2'd0)));
+
+assign x_we[0] = ld_we_reg;
+assign x_waddr[IDX_W-1:0] = {{(IDX_W - 2){1'b0}}, ld_k_q};
+assign x_wdata[W-1:0] = ld_word_reg;
+assign x_commit[0] = ld_commit_reg;
+
+assign m_axis_TDATA  = out_data_reg;
+assign m_axis_TVALID = out_valid_reg;
+assign m_axis_TLAST  = out_last_reg;
+assign m_axis_TKEEP  = 4'hF;
+assign m_axis_TSTRB  = 4'hF;
+
+wire [W-1:0] pool_word = pool_rd[out_lane_reg * W +: W];
+
+always @(posedge ap_clk) begin
+    load_start <= 1'b0;
+    flow_reset <= 1'b0;
+    ld_we_reg <= 1'b0;
+    ld_commit_reg <= 1'b0;
+    if (state_reg != S_IDLE) begin
+        cycles_reg <= cycles_reg + 64'd1;
+    end
+    if (x_release[0] && !(in_hs && state_reg == S_EXTRACT && k_reg == 2'd0)) begin
+        credit_reg <= credit_reg + 2'd1;
+    end else if (!x_release[0] && in_hs && state_reg == S_EXTRACT && k_reg == 2'd0) begin
+        credit_reg <= credit_reg - 2'd1;
+    end
+    if (res_valid && res_last) begin
+        pts_out_reg <= pts_out_reg + 32'd1;
+    end
+    if (m_axis_TVALID && m_axis_TREADY) begin
+        out_valid_reg <= 1'b0;
+    end
+
+    case (state_reg)
+        S_IDLE: begin
+            if (ap_start) begin
+                cycles_reg <= 64'd1;
+                err_reg <= ERR_OK;
+                widx_reg <= 34'd0;
+                n_reg <= num_points;
+                crc_reg <= 32'hFFFFFFFF;
+                op_weights_reg <= (mode == 32'd0);
+                if (mode == 32'd0) begin
+                    weights_valid_reg <= 1'b0;
+                    ld_layer_reg <= 4'd0;
+                    load_start <= 1'b1;
+                    state_reg <= S_WLOAD;
+                end else if (mode == 32'd1) begin
+                    flow_reset <= 1'b1;
+                    clear_addr_reg <= {IDX_W{1'b0}};
+                    k_reg <= 2'd0;
+                    pts_in_reg <= 32'd0;
+                    pts_out_reg <= 32'd0;
+                    if (num_points == 32'd0) begin
+                        err_reg <= ERR_ZERO_POINTS;
+                    end else if (!weights_valid_reg) begin
+                        err_reg <= ERR_NO_WEIGHTS;
+                    end
+                    state_reg <= S_CLEAR;
+                end else begin
+                    err_reg <= ERR_BAD_MODE;
+                    state_reg <= S_DONE;
+                end
+            end
+        end
+        S_WLOAD: begin
+            if (in_hs) begin
+                crc_reg <= crc32_word(crc_reg, s_axis_TDATA);
+                widx_reg <= widx_reg + 34'd1;
+                if (|(load_last & cur_layer)) begin
+                    ld_layer_reg <= ld_layer_reg + 4'd1;
+                end
+                if (widx_reg[31:0] == C_LAST) begin
+                    if (!s_axis_TLAST) begin
+                        err_reg <= ERR_MISSING_TLAST;
+                    end
+                    state_reg <= S_OUT_ACK;
+                end else if (s_axis_TLAST) begin
+                    err_reg <= ERR_EARLY_TLAST;
+                    state_reg <= S_OUT_ACK;
+                end
+            end
+        end
+        S_OUT_ACK: begin
+            if (out_ready && !(out_valid_reg && out_last_reg)) begin
+                out_data_reg <= {1'b1, err_reg[2:0], ~crc_reg[27:0]};
+                out_valid_reg <= 1'b1;
+                out_last_reg <= 1'b1;
+                if (err_reg == ERR_OK) begin
+                    weights_valid_reg <= 1'b1;
+                end
+            end
+            if (out_valid_reg && out_last_reg && m_axis_TREADY) begin
+                out_last_reg <= 1'b0;
+                state_reg <= S_DONE;
+            end
+        end
+        S_CLEAR: begin
+            if (clear_addr_reg == GL_M1) begin
+                state_reg <= (n_reg == 32'd0) ? S_OUT_FEAT : S_EXTRACT;
+                out_g_reg <= {IDX_W{1'b0}};
+                out_lane_reg <= {LANE_W{1'b0}};
+            end else begin
+                clear_addr_reg <= clear_addr_reg + 1'b1;
+            end
+            credit_reg <= 2'd3;
+        end
+        S_EXTRACT: begin
+            if (in_hs) begin
+                widx_reg <= widx_reg + 34'd1;
+                ld_word_reg <= s_axis_TDATA[W-1:0];
+                ld_we_reg <= 1'b1;
+                ld_k_q <= k_reg;
+                if (k_reg == 2'd2) begin
+                    k_reg <= 2'd0;
+                    ld_commit_reg <= 1'b1;
+                    pts_in_reg <= pts_in_reg + 32'd1;
+                end else begin
+                    k_reg <= k_reg + 2'd1;
+                end
+                if (last_word_idx) begin
+                    if (!s_axis_TLAST && err_reg == ERR_OK) begin
+                        err_reg <= ERR_MISSING_TLAST;
+                    end
+                    state_reg <= S_DRAIN;
+                end else if (s_axis_TLAST) begin
+                    if (err_reg == ERR_OK) begin
+                        err_reg <= ERR_EARLY_TLAST;
+                    end
+                    state_reg <= S_DRAIN;
+                end
+            end
+        end
+        S_DRAIN: begin
+            // every committed point has left the last layer (the commit lands a cycle later)
+            if (!ld_commit_reg && pts_out_reg == pts_in_reg && !res_valid) begin
+                state_reg <= S_OUT_FEAT;
+            end
+        end
+        S_OUT_FEAT: begin
+            if (out_ready && !(out_valid_reg && out_last_reg)) begin
+                out_data_reg <= {{(32 - W){pool_word[W-1]}}, pool_word};
+                out_valid_reg <= 1'b1;
+                out_last_reg <= (out_g_reg == GL_M1) && (out_lane_reg == BL_M1);
+                if (out_lane_reg == BL_M1) begin
+                    out_lane_reg <= {LANE_W{1'b0}};
+                    out_g_reg <= out_g_reg + 1'b1;
+                end else begin
+                    out_lane_reg <= out_lane_reg + 1'b1;
+                end
+            end
+            if (out_valid_reg && out_last_reg && m_axis_TREADY) begin
+                out_last_reg <= 1'b0;
+                state_reg <= S_DONE;
+            end
+        end
+        S_DONE: begin
+            st_err_reg <= err_reg;
+            st_words_reg <= widx_reg[31:0];
+            st_crc_reg <= op_weights_reg ? ~crc_reg : st_crc_reg;
+            st_points_reg <= (err_reg == ERR_NO_WEIGHTS) ? 32'd0 : pts_out_reg;
+            st_cycles_reg <= cycles_reg;
+            state_reg <= S_IDLE;
+        end
+        default: state_reg <= S_IDLE;
+    endcase
+
+    if (rst) begin
+        state_reg <= S_IDLE;
+        out_valid_reg <= 1'b0;
+        out_last_reg <= 1'b0;
+        weights_valid_reg <= 1'b0;
+        st_err_reg <= 4'd0;
+        st_words_reg <= 32'd0;
+        st_crc_reg <= 32'd0;
+        st_points_reg <= 32'd0;
+        st_cycles_reg <= 64'd0;
+        cycles_reg <= 64'd0;
+        credit_reg <= 2'd3;
+        pts_in_reg <= 32'd0;
+        pts_out_reg <= 32'd0;
+        load_start <= 1'b0;
+        flow_reset <= 1'b0;
+        ld_we_reg <= 1'b0;
+        ld_commit_reg <= 1'b0;
+    end
+end
+
+endmodule
+
+`resetall

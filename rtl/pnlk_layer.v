@@ -1,0 +1,412 @@
+// One PointNet layer engine: FC with B parallel exact MACs, bias, floor shift, saturation, ReLU.
+//
+// The layer owns its weight and bias memories (one bank per lane, loaded in mode 0) and its
+// input buffer of NBANK point slots, which the upstream stage fills and commits. Lane b computes
+// neurons n = g*B + b for groups g = 0..G-1, one input per cycle, so a point takes
+// G * D_IN = D_OUT * D_IN / B cycles and the next point follows without a bubble. Results leave
+// either as serial writes into the next layer's input buffer (LAST = 0) or as one B-wide group
+// result per group for the max-pool (LAST = 1).
+`resetall
+`timescale 1ns / 1ps
+`default_nettype none
+
+module pnlk_layer #(
+    parameter W     = 32,                    // word width
+    parameter F     = 15,                    // fraction bits
+    parameter D_IN  = 64,                    // inputs per point
+    parameter D_OUT = 64,                    // outputs (neurons) per point
+    parameter B     = 8,                     // parallel multipliers (lanes)
+    parameter LAST  = 0,                     // 1: group results to the max-pool, 0: next layer
+    parameter IDX_W = 16,                    // width of neuron / input indices
+    parameter G     = D_OUT / B,             // neuron groups per point
+    parameter ACC_W = 2 * W + $clog2(D_IN + 1)  // exact accumulator width
+) (
+    input  wire                 clk,
+    input  wire                 rst,
+
+    // weight upload: one word per load_en, in protocol order (W' row-major, then b')
+    input  wire                 load_start,
+    input  wire                 load_en,
+    input  wire [W-1:0]         load_data,
+    output wire                 load_last,   // the word offered now is this layer's last
+
+    // flow control reset at the start of each extraction
+    input  wire                 flow_reset,
+
+    // input buffer write port (from the upstream stage)
+    input  wire                 x_we,
+    input  wire [IDX_W-1:0]     x_waddr,
+    input  wire [W-1:0]         x_wdata,
+    input  wire                 x_commit,    // the slot being written holds a complete point
+    output wire                 x_release,   // one slot was read to the end (credit upstream)
+
+    // serial output into the next layer (LAST = 0)
+    output wire                 y_we,
+    output wire [IDX_W-1:0]     y_waddr,
+    output wire [W-1:0]         y_wdata,
+    output wire                 y_commit,
+    input  wire                 y_release,   // the next layer freed a slot
+
+    // group output to the max-pool (LAST = 1)
+    output wire                 res_valid,
+    output wire [IDX_W-1:0]     res_group,
+    output wire                 res_last,    // last group of a point
+    output wire [B*W-1:0]       res_data
+);
+
+localparam NBANK   = 3;                      // input slots: upstream latency never stalls us
+localparam WDEPTH  = G * D_IN;               // weight words per lane
+localparam WA_W    = $clog2(WDEPTH > 1 ? WDEPTH : 2);
+localparam BA_W    = $clog2(G > 1 ? G : 2);
+localparam XDEPTH  = NBANK * D_IN;
+localparam XA_W    = $clog2(XDEPTH);
+localparam LANE_W  = $clog2(B > 1 ? B : 2);
+localparam integer D_IN_M1_I  = D_IN - 1;
+localparam integer D_OUT_M1_I = D_OUT - 1;
+localparam integer G_M1_I     = G - 1;
+localparam integer B_M1_I     = B - 1;
+localparam [IDX_W-1:0]  D_IN_M1  = D_IN_M1_I[IDX_W-1:0];
+localparam [IDX_W-1:0]  D_OUT_M1 = D_OUT_M1_I[IDX_W-1:0];
+localparam [IDX_W-1:0]  G_M1     = G_M1_I[IDX_W-1:0];
+localparam [LANE_W-1:0] B_M1     = B_M1_I[LANE_W-1:0];
+localparam [IDX_W-1:0]  B_I      = B[IDX_W-1:0];
+localparam [WA_W-1:0]   D_IN_WA  = D_IN[WA_W-1:0];
+localparam [XA_W-1:0]   D_IN_XA  = D_IN[XA_W-1:0];
+localparam [1:0]        NBANK_M1 = NBANK - 1;
+localparam signed [ACC_W-1:0] MAXV = (1 <<< (W - 1)) - 1;
+
+initial begin
+    if (D_OUT % B != 0) begin
+        $error("pnlk_layer: B=%0d must divide D_OUT=%0d", B, D_OUT);
+        $finish;
+    end
+    if (LAST == 0 && B > D_IN) begin
+        $error("pnlk_layer: B=%0d > D_IN=%0d: the serializer could not keep up", B, D_IN);
+        $finish;
+    end
+    if (F > W - 2) begin
+        $error("pnlk_layer: F=%0d must be at most W-2=%0d", F, W - 2);
+        $finish;
+    end
+end
+
+// ------------------------------------------------------------------------------------------
+// weight upload counters
+
+reg              ld_phase_reg;               // 0: weights, 1: biases
+reg [IDX_W-1:0]  ld_j_reg;                   // input index within a row
+reg [LANE_W-1:0] ld_lane_reg;
+reg [IDX_W-1:0]  ld_grp_reg;
+reg [WA_W-1:0]   ld_wbase_reg;               // ld_grp * D_IN
+
+assign load_last = ld_phase_reg && (ld_lane_reg == B_M1) && (ld_grp_reg == G_M1);
+
+always @(posedge clk) begin
+    if (rst || load_start) begin
+        ld_phase_reg <= 1'b0;
+        ld_j_reg <= {IDX_W{1'b0}};
+        ld_lane_reg <= {LANE_W{1'b0}};
+        ld_grp_reg <= {IDX_W{1'b0}};
+        ld_wbase_reg <= {WA_W{1'b0}};
+    end else if (load_en) begin
+        if (!ld_phase_reg) begin
+            if (ld_j_reg != D_IN_M1) begin
+                ld_j_reg <= ld_j_reg + 1'b1;
+            end else begin
+                ld_j_reg <= {IDX_W{1'b0}};
+                if (ld_lane_reg != B_M1) begin
+                    ld_lane_reg <= ld_lane_reg + 1'b1;
+                end else begin
+                    ld_lane_reg <= {LANE_W{1'b0}};
+                    if (ld_grp_reg != G_M1) begin
+                        ld_grp_reg <= ld_grp_reg + 1'b1;
+                        ld_wbase_reg <= ld_wbase_reg + D_IN_WA;
+                    end else begin
+                        ld_grp_reg <= {IDX_W{1'b0}};
+                        ld_phase_reg <= 1'b1;
+                    end
+                end
+            end
+        end else if (!load_last) begin
+            if (ld_lane_reg != B_M1) begin
+                ld_lane_reg <= ld_lane_reg + 1'b1;
+            end else begin
+                ld_lane_reg <= {LANE_W{1'b0}};
+                ld_grp_reg <= ld_grp_reg + 1'b1;
+            end
+        end
+    end
+end
+
+wire [WA_W-1:0] ld_waddr = ld_wbase_reg + ld_j_reg[WA_W-1:0];
+
+// ------------------------------------------------------------------------------------------
+// input slots and flow control
+
+reg [1:0] in_count_reg;                      // complete points waiting or being read
+reg [1:0] in_wsel_reg;                       // slot the upstream writes
+reg [1:0] in_rsel_reg;                       // slot the engine reads
+reg [1:0] credit_reg;                        // free slots in the next layer (LAST = 0)
+
+reg              run_reg;
+reg [IDX_W-1:0]  j_reg;
+reg [IDX_W-1:0]  g_reg;
+reg [WA_W-1:0]   wbase_reg;                  // g * D_IN
+
+wire issue_last = run_reg && (j_reg == D_IN_M1) && (g_reg == G_M1);
+// after this cycle, is another complete point waiting (not counting a same-cycle commit)?
+wire more_in = issue_last ? (in_count_reg > 2'd1) : (in_count_reg != 2'd0);
+wire have_credit = (LAST != 0) || (credit_reg != 2'd0);
+wire start_pt = more_in && have_credit && (!run_reg || issue_last);
+
+function [1:0] next_slot(input [1:0] s);
+    next_slot = (s == NBANK_M1) ? 2'd0 : s + 2'd1;
+endfunction
+
+reg x_release_reg;
+assign x_release = x_release_reg;
+
+always @(posedge clk) begin
+    x_release_reg <= issue_last;
+    if (rst || flow_reset) begin
+        in_count_reg <= 2'd0;
+        in_wsel_reg <= 2'd0;
+        in_rsel_reg <= 2'd0;
+        credit_reg <= NBANK_M1 + 2'd1;
+        run_reg <= 1'b0;
+        j_reg <= {IDX_W{1'b0}};
+        g_reg <= {IDX_W{1'b0}};
+        wbase_reg <= {WA_W{1'b0}};
+        x_release_reg <= 1'b0;
+    end else begin
+        in_count_reg <= in_count_reg + {1'b0, x_commit} - {1'b0, issue_last};
+        if (x_commit) begin
+            in_wsel_reg <= next_slot(in_wsel_reg);
+        end
+        if (issue_last) begin
+            in_rsel_reg <= next_slot(in_rsel_reg);
+        end
+        if (LAST == 0) begin
+            credit_reg <= credit_reg + {1'b0, y_release} - {1'b0, start_pt};
+        end
+        if (start_pt) begin
+            run_reg <= 1'b1;
+            j_reg <= {IDX_W{1'b0}};
+            g_reg <= {IDX_W{1'b0}};
+            wbase_reg <= {WA_W{1'b0}};
+        end else if (run_reg) begin
+            if (j_reg != D_IN_M1) begin
+                j_reg <= j_reg + 1'b1;
+            end else begin
+                j_reg <= {IDX_W{1'b0}};
+                if (g_reg != G_M1) begin
+                    g_reg <= g_reg + 1'b1;
+                    wbase_reg <= wbase_reg + D_IN_WA;
+                end else begin
+                    run_reg <= 1'b0;
+                end
+            end
+        end
+    end
+end
+
+// ------------------------------------------------------------------------------------------
+// input buffer: NBANK slots of D_IN words, one write port, one registered read port
+
+reg [W-1:0] xbuf [0:XDEPTH-1];
+reg signed [W-1:0] x_q;
+
+wire [XA_W-1:0] x_wa = in_wsel_reg * D_IN_XA + x_waddr[XA_W-1:0];
+wire [XA_W-1:0] x_ra = in_rsel_reg * D_IN_XA + j_reg[XA_W-1:0];
+
+always @(posedge clk) begin
+    if (x_we) begin
+        xbuf[x_wa] <= x_wdata;
+    end
+    x_q <= xbuf[x_ra];
+end
+
+// ------------------------------------------------------------------------------------------
+// MAC pipeline control: stage 1 = memory outputs, 2 = product, 3 = accumulator
+
+reg             s1_valid, s1_first, s1_last, s1_lastg;
+reg [IDX_W-1:0] s1_g;
+reg             s2_valid, s2_first, s2_last, s2_lastg;
+reg [IDX_W-1:0] s2_g;
+reg             s3_valid, s3_last, s3_lastg;
+reg [IDX_W-1:0] s3_g;
+
+always @(posedge clk) begin
+    if (rst || flow_reset) begin
+        s1_valid <= 1'b0;
+        s2_valid <= 1'b0;
+        s3_valid <= 1'b0;
+    end else begin
+        s1_valid <= run_reg;
+        s2_valid <= s1_valid;
+        s3_valid <= s2_valid;
+    end
+    s1_first <= (j_reg == {IDX_W{1'b0}});
+    s1_last <= (j_reg == D_IN_M1);
+    s1_lastg <= (g_reg == G_M1);
+    s1_g <= g_reg;
+    s2_first <= s1_first;
+    s2_last <= s1_last;
+    s2_lastg <= s1_lastg;
+    s2_g <= s1_g;
+    s3_last <= s2_last;
+    s3_lastg <= s2_lastg;
+    s3_g <= s2_g;
+end
+
+wire group_done = s3_valid && s3_last;       // acc of every lane holds a finished neuron
+
+// results of the finished group are in every lane's y_q from the next cycle on
+reg             done_q;
+reg [IDX_W-1:0] done_g_q;
+reg             done_lastg_q;
+
+always @(posedge clk) begin
+    if (rst || flow_reset) begin
+        done_q <= 1'b0;
+    end else begin
+        done_q <= group_done;
+    end
+    if (group_done) begin
+        done_g_q <= s3_g;
+        done_lastg_q <= s3_lastg;
+    end
+end
+
+// floor shift, saturate to W bits, ReLU (computed once per neuron, when it is finished)
+function [W-1:0] relu_sat(input signed [ACC_W-1:0] a);
+    reg signed [ACC_W-1:0] sh;
+    begin
+        sh = a >>> F;
+        if (sh[ACC_W-1]) begin
+            relu_sat = {W{1'b0}};
+        end else if (sh > MAXV) begin
+            relu_sat = MAXV[W-1:0];
+        end else begin
+            relu_sat = sh[W-1:0];
+        end
+    end
+endfunction
+
+// ------------------------------------------------------------------------------------------
+// lanes
+
+wire [B*W-1:0] lane_y;                       // relu(sat(acc >> F)) of every lane, registered
+
+genvar b;
+generate
+    for (b = 0; b < B; b = b + 1) begin : gen_lane
+        reg [W-1:0] wmem [0:WDEPTH-1];
+        reg [W-1:0] bmem [0:G-1];
+        reg signed [W-1:0]     w_q;
+        reg signed [W-1:0]     bias_q;
+        reg signed [W-1:0]     bias2;
+        reg signed [2*W-1:0]   prod;
+        reg signed [ACC_W-1:0] acc;
+        reg [W-1:0]            y_q;
+
+        wire lane_we = load_en && (ld_lane_reg == b);
+
+        always @(posedge clk) begin
+            if (lane_we && !ld_phase_reg) begin
+                wmem[ld_waddr] <= load_data;
+            end
+            w_q <= wmem[wbase_reg + j_reg[WA_W-1:0]];
+        end
+
+        always @(posedge clk) begin
+            if (lane_we && ld_phase_reg) begin
+                bmem[ld_grp_reg[BA_W-1:0]] <= load_data;
+            end
+            bias_q <= bmem[g_reg[BA_W-1:0]];
+        end
+
+        wire signed [ACC_W-1:0] bias_sh = {{(ACC_W - W){bias2[W-1]}}, bias2} <<< F;
+        wire signed [ACC_W-1:0] prod_ext = {{(ACC_W - 2 * W){prod[2*W-1]}}, prod};
+
+        always @(posedge clk) begin
+            prod <= w_q * x_q;
+            bias2 <= bias_q;
+            if (s2_valid) begin
+                acc <= s2_first ? bias_sh + prod_ext : acc + prod_ext;
+            end
+            if (group_done) begin
+                y_q <= relu_sat(acc);
+            end
+        end
+
+        assign lane_y[b*W +: W] = y_q;
+    end
+endgenerate
+
+// ------------------------------------------------------------------------------------------
+// outputs
+
+generate
+    if (LAST != 0) begin : gen_group_out
+        // lane_y holds the group until the next group finishes, D_IN cycles later
+        assign res_valid = done_q;
+        assign res_group = done_g_q;
+        assign res_last = done_lastg_q;
+        assign res_data = lane_y;
+        assign y_we = 1'b0;
+        assign y_waddr = {IDX_W{1'b0}};
+        assign y_wdata = {W{1'b0}};
+        assign y_commit = 1'b0;
+    end else begin : gen_serial_out
+        // B results shift out one per cycle, into the next layer's input buffer.
+        reg [B*W-1:0]   sr;
+        reg [IDX_W-1:0] sr_left;             // results still to write
+        reg [IDX_W-1:0] n_reg;               // neuron index within the point
+        reg             y_we_reg, y_commit_reg;
+        reg [IDX_W-1:0] y_waddr_reg;
+        reg [W-1:0]     y_wdata_reg;
+
+        // the first result is written in the load cycle, so B <= D_IN results fit between groups
+        wire            ser_go = done_q || (sr_left != {IDX_W{1'b0}});
+        wire [W-1:0]    ser_word = done_q ? lane_y[W-1:0] : sr[W-1:0];
+
+        always @(posedge clk) begin
+            y_we_reg <= 1'b0;
+            y_commit_reg <= 1'b0;
+            if (rst || flow_reset) begin
+                sr_left <= {IDX_W{1'b0}};
+                n_reg <= {IDX_W{1'b0}};
+            end else if (ser_go) begin
+                if (done_q) begin
+                    sr <= lane_y >> W;
+                    sr_left <= B_I - 1'b1;
+                end else begin
+                    sr <= sr >> W;
+                    sr_left <= sr_left - 1'b1;
+                end
+                y_we_reg <= 1'b1;
+                y_waddr_reg <= n_reg;
+                y_wdata_reg <= ser_word;
+                if (n_reg == D_OUT_M1) begin
+                    n_reg <= {IDX_W{1'b0}};
+                    y_commit_reg <= 1'b1;
+                end else begin
+                    n_reg <= n_reg + 1'b1;
+                end
+            end
+        end
+        assign y_we = y_we_reg;
+        assign y_waddr = y_waddr_reg;
+        assign y_wdata = y_wdata_reg;
+        assign y_commit = y_commit_reg;
+        assign res_valid = 1'b0;
+        assign res_group = {IDX_W{1'b0}};
+        assign res_last = 1'b0;
+        assign res_data = {B*W{1'b0}};
+    end
+endgenerate
+
+endmodule
+
+`resetall

@@ -1,0 +1,186 @@
+"""The cocotb bench around ``pnlk_core``: clock, reset, bus models and protocol-level helpers.
+
+Shared by the regression (tb_core.py) and by the simulator server of the ``rtl`` backend. Python
+sleeps while the core computes: the stream source is fed one chunk (a point) at a time, when the
+core raises TREADY, so a back-pressured source never wakes Python on every clock.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+from cocotb.clock import Clock
+from cocotb.triggers import (ClockCycles, FallingEdge, ReadOnly, RisingEdge, SimTimeoutError,
+                             with_timeout)
+from cocotbext.axi import (AxiLiteBus, AxiLiteMaster, AxiStreamBus, AxiStreamFrame,
+                           AxiStreamSink, AxiStreamSource)
+
+import cocotb
+from pnlk.hw import protocol, register_map
+
+CLK_NS = 10  # 100 MHz, the paper's clock
+
+
+class BenchTimeout(AssertionError):
+    """A wait on the core ran past its watchdog; the message says where it stuck."""
+
+
+class CoreBench:
+    def __init__(self, dut, quiet: bool = True):
+        self.dut = dut
+        self.rm = register_map()
+        top = dut._name
+        if quiet:  # cocotbext-axi logs every frame at INFO: big frames flood the log
+            for bus in ("s_axis", "m_axis", "s_axi_control"):
+                logging.getLogger(f"cocotb.{top}.{bus}").setLevel(logging.WARNING)
+        cocotb.start_soon(Clock(dut.ap_clk, CLK_NS, unit="ns").start())
+        in_bus = AxiStreamBus.from_prefix(dut, "s_axis")
+        # TLAST is driven here, not by the source, so a frame can be fed in chunks
+        self.tlast = dut.s_axis_TLAST
+        del in_bus.tlast
+        self.tlast.value = 0
+        self.source = AxiStreamSource(in_bus, dut.ap_clk, dut.ap_rst_n, reset_active_level=False)
+        self.sink = AxiStreamSink(AxiStreamBus.from_prefix(dut, "m_axis"), dut.ap_clk,
+                                  dut.ap_rst_n, reset_active_level=False)
+        self.axil = AxiLiteMaster(AxiLiteBus.from_prefix(dut, "s_axi_control"), dut.ap_clk,
+                                  dut.ap_rst_n, reset_active_level=False)
+        self.words_sent = 0
+
+    # -- basics ---------------------------------------------------------------------------
+
+    async def reset(self) -> None:
+        self.dut.ap_rst_n.value = 0
+        await ClockCycles(self.dut.ap_clk, 4)
+        self.dut.ap_rst_n.value = 1
+        await ClockCycles(self.dut.ap_clk, 2)
+
+    def off(self, name: str, index: int = 0) -> int:
+        return self.rm[name].at(index)
+
+    async def read(self, name: str, index: int = 0) -> int:
+        return await self.axil.read_dword(self.off(name, index))
+
+    async def write(self, name: str, value: int, index: int = 0) -> None:
+        await self.axil.write_dword(self.off(name, index), value & 0xFFFFFFFF)
+
+    def field(self, reg: str, field: str, value: int) -> int:
+        return self.rm[reg].field(field).get(value)
+
+    # -- streams --------------------------------------------------------------------------
+
+    async def _wait_ready(self) -> None:
+        """Return in a writable phase once the core accepts input (TREADY high)."""
+        await ReadOnly()
+        if int(self.dut.s_axis_TREADY.value):
+            await FallingEdge(self.dut.ap_clk)
+        else:
+            await RisingEdge(self.dut.s_axis_TREADY)
+
+    async def _push(self, words: np.ndarray) -> None:
+        await self._wait_ready()
+        await self.source.send(AxiStreamFrame(np.asarray(words, dtype="<u4").tobytes()))
+        await self.source.wait()
+        self.words_sent += len(words)
+
+    async def send(self, words, last: bool = True, chunk: int | None = None) -> None:
+        """Send ``words`` as one frame, TLAST on the last word if ``last``, ``chunk`` at a time."""
+        words = np.asarray(words, dtype=np.uint32)
+        n = len(words)
+        chunk = chunk or max(n, 1)
+        pos = 0
+        while pos < n:
+            end = min(pos + chunk, n)
+            body = words[pos:end]
+            final = last and end == n
+            if final and len(body) > 1:
+                await self._push(body[:-1])
+                body = body[-1:]
+            if final:
+                await self._wait_ready()
+                self.tlast.value = 1
+            await self._push(body)
+            if final:
+                self.tlast.value = 0
+            pos = end
+
+    def flush(self) -> None:
+        """Drop unsent input words (the host's DMA channel reset after a long frame).
+
+        Clears the queue and, if a frame is part-way out, restarts the source the way a bus
+        reset does, so nothing of the old frame reaches the core.
+        """
+        self.source.clear()
+        if self.source.current_frame is not None or self.source.active:
+            self.source._handle_reset(True)
+            self.source._handle_reset(False)
+        self.tlast.value = 0
+
+    async def recv(self, timeout_cycles: int, what: str = "reply") -> np.ndarray:
+        try:
+            frame = await with_timeout(self.sink.recv(), timeout_cycles * CLK_NS, "ns")
+        except SimTimeoutError:
+            raise BenchTimeout(await self.describe_stuck(f"waiting {timeout_cycles} cycles for the {what}")) from None
+        return np.frombuffer(bytes(frame.tdata), dtype="<u4").copy()
+
+    async def describe_stuck(self, where: str) -> str:
+        d = self.dut
+        ctrl = await self.read("AP_CTRL")
+        status = await self.read("STATUS")
+        words = await self.read("WORDS")
+        return (f"watchdog: stuck {where}: AP_CTRL=0x{ctrl:02X} STATUS=0x{status:03X} "
+                f"WORDS={words} sent={self.words_sent} s_axis TVALID={int(d.s_axis_TVALID.value)} "
+                f"TREADY={int(d.s_axis_TREADY.value)} m_axis TVALID={int(d.m_axis_TVALID.value)} "
+                f"TREADY={int(d.m_axis_TREADY.value)}")
+
+    async def wait_done(self, timeout_cycles: int = 10_000) -> int:
+        """Poll AP_CTRL until AP_DONE (clear on read); returns the AP_CTRL value seen."""
+        for _ in range(max(1, timeout_cycles // 8)):
+            ctrl = await self.read("AP_CTRL")
+            if self.field("AP_CTRL", "AP_DONE", ctrl):
+                return ctrl
+            await ClockCycles(self.dut.ap_clk, 4)
+        raise BenchTimeout(await self.describe_stuck(f"waiting {timeout_cycles} cycles for ap_done"))
+
+    async def start(self, mode: int, num_points: int = 0) -> None:
+        await self.write("MODE", mode)
+        await self.write("NUM_POINTS", num_points)
+        await self.write("AP_CTRL", 1)
+
+    async def status(self) -> dict:
+        st = await self.read("STATUS")
+        cycles = await self.read("CYCLES_LO") | (await self.read("CYCLES_HI") << 32)
+        return {
+            "err": self.field("STATUS", "ERR", st), "err_name": self.rm.error_name(self.field("STATUS", "ERR", st)),
+            "weights_valid": self.field("STATUS", "WEIGHTS_VALID", st),
+            "start_ignored": self.field("STATUS", "START_IGNORED", st),
+            "bad_write": self.field("STATUS", "BAD_WRITE", st),
+            "words": await self.read("WORDS"), "points": await self.read("POINTS"),
+            "crc": await self.read("WEIGHT_CRC"), "cycles": cycles,
+        }
+
+    async def operation(self, mode: int, words, num_points: int = 0, reply_words: int = 1,
+                        last: bool = True, chunk: int | None = None, timeout_cycles: int | None = None):
+        """Start an operation, stream ``words``, return (reply words, status dict).
+
+        Words the core leaves unread (a long frame) are flushed, as the driver does.
+        """
+        timeout_cycles = timeout_cycles or 1_000_000
+        self.words_sent = 0
+        await self.start(mode, num_points)
+        sender = cocotb.start_soon(self.send(words, last=last, chunk=chunk)) if len(words) else None
+        reply = await self.recv(timeout_cycles, what=f"mode {mode} reply") if reply_words else None
+        await self.wait_done()
+        if sender is not None and not sender.done():
+            sender.cancel()
+            self.flush()
+        return reply, await self.status()
+
+    async def upload(self, words, **kw):
+        reply, st = await self.operation(protocol.MODE_WEIGHTS, words, reply_words=1, **kw)
+        assert reply is not None and len(reply) == 1, f"ack reply has {None if reply is None else len(reply)} words"
+        return int(reply[0]), st
+
+    async def extract(self, point_words, n: int, k: int, chunk: int = 3, **kw):
+        return await self.operation(protocol.MODE_FEATURES, point_words, num_points=n,
+                                    reply_words=k, chunk=chunk, **kw)
