@@ -270,3 +270,28 @@ def test_board_dry_run_rtl_ultra96v2_and_wrapper_lint(tmp_path):
     assert res.returncode == 0, log
     mine = [l for l in log.splitlines() if "pnlk_core_cfg.v" in l and l.startswith("%")]
     assert not mine, "\n".join(mine)
+
+
+def _path_without(*tools):
+    dirs = [d for d in os.environ.get("PATH", "").split(os.pathsep)
+            if d and not any(os.access(os.path.join(d, t), os.X_OK) for t in tools)]
+    return os.pathsep.join(dirs)
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="needs make")
+@pytest.mark.parametrize("target,tool", [("hls-ip", "Vitis HLS"), ("bitstream", "Vivado")])
+def test_make_targets_say_when_the_tool_is_missing(target, tool):
+    env = dict(os.environ, PATH=_path_without("vitis_hls", "vitis-run", "vivado"))
+    out = subprocess.run(["make", "-s", target], cwd=ROOT, env=env, capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode != 0
+    assert f"{tool} is not on PATH" in out.stderr
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="needs make")
+def test_make_bitstream_checks_board_and_core():
+    for args, message in [(["BOARD=zedboard"], "BOARD must be zcu104 or ultra96v2"),
+                          (["CORE=vhdl"], "CORE must be hls or rtl")]:
+        out = subprocess.run(["make", "-s", "bitstream", *args], cwd=ROOT, capture_output=True,
+                             text=True, timeout=60)
+        assert out.returncode != 0 and message in out.stderr
