@@ -58,7 +58,8 @@ hls-csim: $(STAMP)
 	$(PY) -m pytest -m hls tests/test_hls_csim.py tests/test_hls_tcl.py $(PYTEST_ARGS)
 
 hls-ip:
-	@if command -v vitis_hls >/dev/null 2>&1; then run="vitis_hls -f"; \
+	@mkdir -p build/hls-vitis
+	@if command -v vitis_hls >/dev/null 2>&1; then run="vitis_hls -l build/hls-vitis/vitis_hls.log -f"; \
 	elif command -v vitis-run >/dev/null 2>&1; then run="vitis-run --mode hls --tcl"; \
 	else echo "make hls-ip: Vitis HLS is not on PATH (neither vitis_hls nor vitis-run)." >&2; \
 	     echo "  Source the settings64.sh of a Vitis 2022.1 or later install first (hls/README.md)." >&2; \
