@@ -1,0 +1,72 @@
+"""The result type shared by PointNetLK and the ICP baselines."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..geometry import registration_errors, transform_points
+
+#: Iteration limit shared by PointNetLK and ICP (the PointNetLK driver's default).
+DEFAULT_MAX_ITER = 20
+
+
+@dataclass
+class RegistrationResult:
+    """What a registration returns.
+
+    * ``transform``: (4, 4) ``T_src_to_tmpl``, maps the original source onto the original template.
+    * ``iterations``: updates applied (LK steps or ICP steps).
+    * ``converged``: the update fell below ``xtol`` before ``max_iter``; ``reason`` says why it
+      stopped either way (and names a degenerate input).
+    * ``extractor_calls``: feature extractions (PointNetLK; 0 for ICP).
+    * ``time_s`` = ``time_features_s`` + ``time_other_s``: wall time, split into the feature
+      extractor (the accelerator's share) and everything else (the paper's breakdown).
+    * ``residuals``: per iteration, ``||phi(S) - phi(T)||`` (PointNetLK) or the RMS
+      nearest-neighbour distance (ICP), before that iteration's update; for debugging.
+    """
+
+    transform: np.ndarray
+    iterations: int
+    converged: bool
+    reason: str
+    method: str
+    extractor_calls: int = 0
+    time_s: float = 0.0
+    time_features_s: float = 0.0
+    time_other_s: float = 0.0
+    residuals: list[float] = field(default_factory=list)
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """(3, 3) rotation of :attr:`transform`."""
+        return self.transform[:3, :3]
+
+    @property
+    def translation(self) -> np.ndarray:
+        """(3,) translation of :attr:`transform`."""
+        return self.transform[:3, 3]
+
+    def apply(self, source) -> np.ndarray:
+        """The source (N, 3) mapped onto the template frame."""
+        return transform_points(self.transform, source)
+
+    def errors(self, T_gt_src_to_tmpl) -> tuple[float, float]:
+        """(rotation error in degrees, translation error) against a ground-truth (4, 4)."""
+        return registration_errors(self.transform, T_gt_src_to_tmpl)
+
+    def to_dict(self) -> dict:
+        """JSON-ready fields (the transform as a nested 4x4 list)."""
+        return {
+            "method": self.method,
+            "transform": self.transform.tolist(),
+            "iterations": self.iterations,
+            "converged": self.converged,
+            "reason": self.reason,
+            "extractor_calls": self.extractor_calls,
+            "time_s": self.time_s,
+            "time_features_s": self.time_features_s,
+            "time_other_s": self.time_other_s,
+            "residuals": [float(r) for r in self.residuals],
+        }
