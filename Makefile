@@ -8,7 +8,7 @@ PNLK     := $(VENV)/bin/pnlk
 STAMP    := $(VENV)/.installed
 PYTEST_ARGS ?=
 
-.PHONY: help venv test test-quick sim lint regmap clean
+.PHONY: help venv test test-quick sim lint regmap bench clean
 
 help:
 	@echo "make demo        register a ModelNet40 sample on the simulated core (the main job)"
@@ -17,6 +17,7 @@ help:
 	@echo "make sim         build the default core (paper's 5-layer model, W=32) and run its regression"
 	@echo "make lint        verilator --lint-only -Wall on the RTL"
 	@echo "make regmap      regenerate rtl/hls/docs files from pysw/pnlk/hw/regmap.json"
+	@echo "make bench       print the benchmarks (registration time and extractor calls vs N)"
 
 venv: $(STAMP)
 
@@ -38,6 +39,11 @@ test-quick: $(STAMP)
 
 regmap: $(STAMP)
 	$(PNLK) regmap --write
+
+# Benchmarks print measured figures (nothing is asserted about time). Registration: PointNetLK
+# (float, fixed W=32) and ICP (brute force, kd-tree) for N = 128..4096.
+bench: $(STAMP)
+	$(PNLK) bench registration
 
 clean:
 	rm -rf build sim_build .pytest_cache

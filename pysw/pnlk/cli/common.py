@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 import numpy as np
 
@@ -35,19 +34,7 @@ def backend_config(args: argparse.Namespace) -> dict:
 
 
 def load_cloud_arg(path: str) -> np.ndarray:
-    """Read a cloud file given on the command line (formats of pnlk.data when present)."""
-    try:
-        from ..data import read_cloud
-    except ImportError:
-        read_cloud = None
-    if read_cloud is not None:
-        return read_cloud(path)
-    p = Path(path)
-    if p.suffix != ".npy":
-        raise InputError(f"{p.name}: unsupported cloud format (expected .npy)")
-    if not p.is_file():
-        raise InputError(f"cloud file not found: {p}")
-    try:
-        return np.load(p, allow_pickle=False)
-    except Exception as e:
-        raise InputError(f"{p}: not a readable .npy file ({e})") from None
+    """Read a cloud file given on the command line, in any format of :func:`pnlk.data.read_cloud`."""
+    from ..data import read_cloud
+
+    return read_cloud(path)
