@@ -9,6 +9,7 @@ STAMP    := $(VENV)/.installed
 PYTEST_ARGS ?=
 
 .PHONY: help venv test test-quick sim lint regmap bench clean
+CONFIG   ?= paper-w32
 
 help:
 	@echo "make demo        register a ModelNet40 sample on the simulated core (the main job)"
@@ -36,6 +37,14 @@ test: $(STAMP)
 
 test-quick: $(STAMP)
 	$(PY) -m pytest -m "not slow and not sim" $(PYTEST_ARGS)
+
+# The default core (the paper's 5-layer model, W=32): build once, run the cocotb regression and
+# print the summary. CONFIG=... picks another configuration (`pnlk sim --list`), WAVES=1 dumps FST.
+sim: $(STAMP)
+	$(PNLK) sim --config $(CONFIG) $(if $(WAVES),--waves,)
+
+lint: $(STAMP)
+	$(PNLK) lint
 
 regmap: $(STAMP)
 	$(PNLK) regmap --write

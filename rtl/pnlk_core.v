@@ -150,6 +150,7 @@ localparam [3:0] S_IDLE = 4'd0, S_WLOAD = 4'd1, S_CLEAR = 4'd2, S_EXTRACT = 4'd3
 
 reg [3:0] state_reg;
 reg       op_weights_reg;                    // the running operation is a weight upload
+reg       op_features_reg;                   // ... a feature extraction
 wire      core_idle = (state_reg == S_IDLE);
 // ap_done in the last cycle of an operation, so ap_start is cleared before the core is idle
 assign    done_pulse = (state_reg == S_DONE);
@@ -378,6 +379,7 @@ always @(posedge ap_clk) begin
                 n_reg <= num_points;
                 crc_reg <= 32'hFFFFFFFF;
                 op_weights_reg <= (mode == 32'd0);
+                op_features_reg <= (mode == 32'd1);
                 if (mode == 32'd0) begin
                     weights_valid_reg <= 1'b0;
                     ld_layer_reg <= 4'd0;
@@ -496,7 +498,9 @@ always @(posedge ap_clk) begin
             st_err_reg <= err_reg;
             st_words_reg <= widx_reg[31:0];
             st_crc_reg <= op_weights_reg ? ~crc_reg : st_crc_reg;
-            st_points_reg <= (err_reg == ERR_NO_WEIGHTS) ? 32'd0 : pts_out_reg;
+            if (op_features_reg) begin  // POINTS describes the last extraction only
+                st_points_reg <= (err_reg == ERR_NO_WEIGHTS) ? 32'd0 : pts_out_reg;
+            end
             st_cycles_reg <= cycles_reg;
             state_reg <= S_IDLE;
         end

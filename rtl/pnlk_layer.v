@@ -307,7 +307,6 @@ generate
         reg signed [W-1:0]     bias_q;
         reg signed [W-1:0]     bias2;
         reg signed [2*W-1:0]   prod;
-        reg signed [ACC_W-1:0] acc;
         reg [W-1:0]            y_q;
 
         wire lane_we = load_en && (ld_lane_reg == b);
@@ -326,17 +325,64 @@ generate
             bias_q <= bmem[g_reg[BA_W-1:0]];
         end
 
-        wire signed [ACC_W-1:0] bias_sh = {{(ACC_W - W){bias2[W-1]}}, bias2} <<< F;
-        wire signed [ACC_W-1:0] prod_ext = {{(ACC_W - 2 * W){prod[2*W-1]}}, prod};
-
         always @(posedge clk) begin
             prod <= w_q * x_q;
             bias2 <= bias_q;
-            if (s2_valid) begin
-                acc <= s2_first ? bias_sh + prod_ext : acc + prod_ext;
+        end
+
+        // accumulate: the first product of a group starts from bias << F, sign-extended
+        // (written as concatenations: they simulate faster than wide shifts)
+        wire [ACC_W-1:0] acc_full;
+        if (ACC_W <= 64) begin : gen_acc
+            reg signed [ACC_W-1:0] acc;
+            wire signed [ACC_W-1:0] bias_sh;
+            if (F > 0) begin : gen_sh
+                assign bias_sh = {{(ACC_W - W - F){bias2[W-1]}}, bias2, {F{1'b0}}};
+            end else begin : gen_nosh
+                assign bias_sh = {{(ACC_W - W){bias2[W-1]}}, bias2};
             end
+            always @(posedge clk) begin
+                if (s2_valid) begin
+                    acc <= (s2_first ? bias_sh : acc) + {{(ACC_W - 2 * W){prod[2*W-1]}}, prod};
+                end
+            end
+            assign acc_full = acc;
+        end else begin : gen_acc_split
+            // the same ACC_W-bit accumulator kept as {acc_hi, acc_lo}: a 64-bit add whose carry
+            // and the product's sign update the top bits. Exactly a wide adder in hardware, but
+            // native 64-bit arithmetic in the simulator.
+            localparam HI_W = ACC_W - 64;
+            reg [63:0]     acc_lo;
+            reg [HI_W-1:0] acc_hi;
+            wire [63:0] bias_lo;
+            wire [63:0] prod_lo;
+            if (F > 0) begin : gen_sh
+                assign bias_lo = {{(64 - W - F){bias2[W-1]}}, bias2, {F{1'b0}}};
+            end else begin : gen_nosh
+                assign bias_lo = {{(64 - W){bias2[W-1]}}, bias2};
+            end
+            if (2 * W < 64) begin : gen_ext
+                assign prod_lo = {{(64 - 2 * W){prod[2*W-1]}}, prod};
+            end else begin : gen_noext
+                assign prod_lo = prod;
+            end
+            wire [63:0]     base_lo = s2_first ? bias_lo : acc_lo;
+            wire [HI_W-1:0] base_hi = s2_first ? {HI_W{bias2[W-1]}} : acc_hi;
+            wire [63:0]     sum_lo = base_lo + prod_lo;
+            wire            carry = (sum_lo < base_lo);
+            always @(posedge clk) begin
+                if (s2_valid) begin
+                    acc_lo <= sum_lo;
+                    acc_hi <= base_hi + {{(HI_W - 1){1'b0}}, carry}
+                              - {{(HI_W - 1){1'b0}}, prod[2*W-1]};
+                end
+            end
+            assign acc_full = {acc_hi, acc_lo};
+        end
+
+        always @(posedge clk) begin
             if (group_done) begin
-                y_q <= relu_sat(acc);
+                y_q <= relu_sat(acc_full);
             end
         end
 

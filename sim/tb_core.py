@@ -280,6 +280,28 @@ async def features_bit_exact(dut):
 
 
 @cocotb.test(timeout_time=TEST_TIMEOUT_MS, timeout_unit="ms")
+async def extreme_values_bit_exact(dut):
+    """Full-scale weights and coordinates: accumulators near 2**(2W + log2 D), saturation."""
+    global QNET
+    fmt = CORE.fmt
+    folded = WEIGHTS.fold()
+    rng = np.random.default_rng(21)
+    big = type(folded)(
+        weights=[np.clip(rng.normal(0, 1, w.shape) * fmt.max_real, -fmt.max_real, fmt.max_real)
+                 for w in folded.weights],
+        biases=[rng.uniform(-1, 1, b.shape) * fmt.max_real for b in folded.biases])
+    saved, QNET = QNET, QuantizedNet(big, fmt)
+    try:
+        tb = await fresh(dut)
+        pts = rng.uniform(-1, 1, (6, 3)) * fmt.max_real
+        pts[0] = [fmt.max_real, -fmt.max_real, fmt.max_real]
+        res = await check_cloud(tb, pts)
+        assert sum(res["stats"].outputs_high) > 0, "the test is meant to saturate layer outputs"
+    finally:
+        QNET = saved
+
+
+@cocotb.test(timeout_time=TEST_TIMEOUT_MS, timeout_unit="ms")
 async def features_with_backpressure(dut):
     """Random pauses on both streams change nothing but the timing."""
     tb = await fresh(dut)

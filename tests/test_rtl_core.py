@@ -23,6 +23,7 @@ TB_TESTS = [
     "weight_upload_ack",
     "bad_weight_uploads",
     "features_bit_exact",
+    "extreme_values_bit_exact",
     "features_with_backpressure",
     "no_weights_and_zero_points",
     "bad_framing",

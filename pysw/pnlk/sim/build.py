@@ -82,11 +82,10 @@ class Build:
         with _locked(self.directory / ".lock"):
             if self.is_current():
                 return self
-            from cocotb_tools.runner import get_runner
-
+            key = self.key()  # of the sources as Verilator is about to read them
             log(f"[pnlk] building {self.name} (Verilator, top {self.toplevel}) in {self.directory}")
             t0 = time.perf_counter()
-            runner = get_runner("verilator")
+            runner = _verilator_runner()
             args = list(self.build_args)
             if self.waves:
                 args += ["--trace-fst", "--trace-structs"]
@@ -99,7 +98,7 @@ class Build:
                 )
             except (RuntimeError, SystemExit) as e:
                 raise SimulationError(f"Verilator build of {self.name} failed: {e}") from None
-            (self.directory / STAMP).write_text(json.dumps({"key": self.key(), "name": self.name,
+            (self.directory / STAMP).write_text(json.dumps({"key": key, "name": self.name,
                                                             "parameters": self.parameters}))
             log(f"[pnlk] built {self.name} in {time.perf_counter() - t0:.1f} s")
         return self
@@ -109,10 +108,10 @@ class Build:
             results_name: str = "results.xml") -> "Results":
         """Run a cocotb test module against this build; returns parsed results (never exits)."""
         self.ensure()
-        from cocotb_tools.runner import get_runner
-
-        runner = get_runner("verilator")
-        env = {"PYTHONPATH": os.pathsep.join([str(test_dir or sim_dir())] + sys.path)}
+        runner = _verilator_runner()
+        env = {"PYTHONPATH": os.pathsep.join([str(test_dir or sim_dir())] + sys.path),
+               # numpy/torch in the simulator process: idle BLAS threads only steal the CPU
+               "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
         env.update(extra_env or {})
         results = self.directory / results_name
         with contextlib.suppress(FileNotFoundError):
@@ -170,6 +169,24 @@ class Results:
         if self.failed:
             lines = "\n".join(f"  {k}: {v}" for k, v in self.failed.items())
             raise SimulationError(f"{what}: {len(self.failed)} cocotb test(s) failed:\n{lines}")
+
+
+def _verilator_runner():
+    """cocotb's Verilator runner without ``--public-flat-rw``.
+
+    That flag makes every internal signal public, which stops Verilator from optimising the
+    wide per-lane datapath and re-evaluates it on every clock toggle (about 3x slower here).
+    Instead sim/public.vlt makes the top-level ports public, which is all cocotb touches.
+    """
+    from cocotb_tools.runner import Verilator
+
+    class PnlkVerilator(Verilator):
+        def _build_command(self):
+            cmds = super()._build_command()
+            cmds[0] = [a for a in cmds[0] if a != "--public-flat-rw"]
+            return cmds
+
+    return PnlkVerilator()
 
 
 @contextlib.contextmanager

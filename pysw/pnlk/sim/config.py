@@ -17,6 +17,9 @@ from ..paths import repo_root
 #: Verilator options of every simulator build: speed over X-propagation detail.
 SIM_FLAGS = ["-O3", "--x-assign", "fast", "--x-initial", "fast"]
 
+#: Makes the top-level ports visible to cocotb (see build._verilator_runner).
+PUBLIC_VLT = repo_root() / "sim" / "public.vlt"
+
 #: MACs per point of the paper's network 3-64-64-64-128-1024.
 PAPER_MACS = 3 * 64 + 64 * 64 + 64 * 64 + 64 * 128 + 128 * 1024
 
@@ -94,7 +97,7 @@ class CoreConfig:
         """The Verilator build of the handwritten core for this configuration (lint-clean: -Wall)."""
         rtl = repo_root() / "rtl"
         return Build(name=f"rtl-{self.name}", toplevel="pnlk_core",
-                     sources=[rtl / "pnlk.vlt"] + sorted(rtl.glob("*.v")),
+                     sources=[rtl / "pnlk.vlt", PUBLIC_VLT] + sorted(rtl.glob("*.v")),
                      parameters=self.parameters(), includes=[rtl], waves=waves,
                      build_args=["-Wall", *SIM_FLAGS])
 
