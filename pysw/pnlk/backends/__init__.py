@@ -9,6 +9,8 @@ name       execution                                                   config
 float      numpy float64, BatchNorm folded                             -
 torch      torch float32 (eval mode), unfolded FC -> BN -> ReLU       device
 fixed      bit-exact integer model of the core (:mod:`pnlk.quant`)     bits, frac
+rtl        the RTL core in Verilator + cocotb (pnlk.sim)                bits, frac, config
+pynq       the core on a PYNQ board (or its simulated overlay)          bits, frac, overlay
 =========  ==========================================================  ============
 """
 
@@ -23,6 +25,8 @@ _REGISTRY: dict[str, str] = {
     "float": "pnlk.backends.float_:FloatBackend",
     "torch": "pnlk.backends.torch_:TorchBackend",
     "fixed": "pnlk.backends.fixed:FixedBackend",
+    "rtl": "pnlk.backends.rtl:RtlBackend",
+    "pynq": "pnlk.backends.pynq_:PynqBackend",
 }
 
 

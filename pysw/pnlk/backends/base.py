@@ -36,19 +36,31 @@ class Backend:
     def feature_dim(self) -> int:
         return self.weights.feature_dim
 
-    def features(self, points) -> np.ndarray:
+    def _timed(self, fn, points) -> np.ndarray:
         pts = as_cloud(points)
         t0 = time.perf_counter()
         try:
-            return np.asarray(self._features(pts), dtype=np.float64)
+            return fn(pts)
         finally:
             self.calls += 1
             self.time_s += time.perf_counter() - t0
 
+    def features(self, points) -> np.ndarray:
+        """Global feature (K,) float64 of a cloud (N, 3)."""
+        return np.asarray(self._timed(self._features, points), dtype=np.float64)
+
     def features_raw(self, points) -> np.ndarray:
-        raise InputError(f"backend {self.name!r} is not an integer backend: it has no raw words")
+        """Integer feature words (K,) int64, exactly what the core returns (integer backends)."""
+        if not self.integer:
+            raise InputError(f"backend {self.name!r} is not an integer backend: it has no raw words")
+        return self._timed(self._features_raw, points)
 
     def _features(self, points: np.ndarray) -> np.ndarray:
+        if self.integer:
+            return self.fmt.to_real(self._features_raw(points))
+        raise NotImplementedError
+
+    def _features_raw(self, points: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
     def describe(self) -> str:

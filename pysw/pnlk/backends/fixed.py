@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..cloud import as_cloud
 from ..quant import FixedPoint, QuantizedNet, SaturationStats
 from .base import Backend
 
@@ -19,16 +18,11 @@ class FixedBackend(Backend):
         self.qnet = QuantizedNet(self.weights.fold(), self.fmt)
         self.last_stats: SaturationStats | None = None
 
-    def features_raw(self, points) -> np.ndarray:
-        """Integer feature words (K,) int64: exactly what the core returns."""
-        pts = as_cloud(points)
+    def _features_raw(self, points) -> np.ndarray:
         stats = SaturationStats()
-        phi = self.qnet.features(pts, stats)
+        phi = self.qnet.features(points, stats)
         self.last_stats = stats
         return phi
-
-    def _features(self, points):
-        return self.fmt.to_real(self.features_raw(points))
 
     def describe(self) -> str:
         return f"fixed ({self.fmt})"

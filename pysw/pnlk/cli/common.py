@@ -20,17 +20,48 @@ def add_backend_options(p: argparse.ArgumentParser, default: str = "float") -> N
                    help="fixed-point word width for integer backends, 16..32 (default 32)")
     p.add_argument("--frac", "-F", type=int, default=None, metavar="F",
                    help="fraction bits (default W/2 - 1, the paper's convention)")
+    p.add_argument("--bitstream", metavar="FILE.bit", default=None,
+                   help="pynq backend: the overlay to load (its .hwh beside it)")
+    p.add_argument("--sim", action="store_true",
+                   help="pynq backend: drive the simulated overlay (RTL in Verilator), no board")
 
 
 def backend_config(args: argparse.Namespace) -> dict:
     from .. import backends
 
     cls = backends.backend_class(args.backend)
+    if args.backend != "pynq" and (args.bitstream or args.sim):
+        raise InputError("--bitstream/--sim apply to --backend pynq")
+    if args.backend == "pynq":
+        if bool(args.bitstream) == bool(args.sim):
+            raise InputError("--backend pynq needs exactly one of --bitstream FILE.bit or --sim")
+        return {"bits": args.bits, "frac": args.frac, "overlay": args.bitstream, "sim": args.sim}
     if cls.integer:
         return {"bits": args.bits, "frac": args.frac}
     if args.bits != 32 or args.frac is not None:
         raise InputError(f"--bits/--frac apply to integer backends, not {args.backend!r}")
     return {}
+
+
+def core_report(backend, clock_mhz: float = 100.0) -> dict | None:
+    """Cycle figures of a hardware backend (rtl, pynq) after a run, or None for CPU backends."""
+    cycles = getattr(backend, "cycles", None)
+    if cycles is None or not backend.calls:
+        return None
+    per = cycles / backend.calls
+    return {"core_cycles": int(cycles), "extractions": int(backend.calls),
+            "core_cycles_per_extraction": per, "clock_mhz": clock_mhz,
+            "core_time_s_at_clock": cycles / (clock_mhz * 1e6)}
+
+
+def print_core_report(report: dict | None, simulated: bool) -> None:
+    if not report:
+        return
+    kind = "simulated core cycles" if simulated else "core cycles"
+    print(f"{kind}: {report['core_cycles']:,} over {report['extractions']} extractions "
+          f"({report['core_cycles_per_extraction']:,.0f} each), i.e. "
+          f"{1e3 * report['core_time_s_at_clock']:.2f} ms of feature extraction at "
+          f"{report['clock_mhz']:g} MHz" + (" (a projection to the board)" if simulated else ""))
 
 
 def load_cloud_arg(path: str) -> np.ndarray:

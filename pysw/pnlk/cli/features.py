@@ -42,6 +42,9 @@ def run(args) -> int:
         kind = "integer words" if args.raw else "values"
         print(f"{be.describe()}: {points.shape[0]} points -> {phi.shape[0]} feature {kind}, "
               f"max {phi.max():.6g}, wrote {out}")
+        from .common import core_report, print_core_report
+
+        print_core_report(core_report(be), simulated=args.backend == "rtl" or args.sim)
         stats = getattr(be, "last_stats", None)
         if args.stats and stats is not None:
             print(stats.report())

@@ -51,7 +51,7 @@ def run(args) -> int:
     from ..errors import InputError
     from ..geometry import registration_errors
     from ..registration import PointNetLK, icp
-    from .common import backend_config, load_cloud_arg
+    from .common import backend_config, core_report, load_cloud_arg, print_core_report
 
     T_gt = read_ground_truth(args.gt) if args.gt else None
     if args.method == "icp" and (args.weights is not None or args.backend != "float"):
@@ -67,12 +67,15 @@ def run(args) -> int:
     src_in = norm.apply(source) if norm else source
 
     backend_desc = None
+    core = None
+    simulated = args.backend == "rtl" or getattr(args, "sim", False)
     if args.method == "pointnetlk":
         with backends.create(args.backend, args.weights, **config) as be:
             backend_desc = be.describe()
             lk = PointNetLK(be, max_iter=args.max_iter, xtol=args.xtol, delta=args.delta,
                             jacobian=args.jacobian)
             result = lk.register(tmpl_in, src_in)
+            core = core_report(be)
     else:
         result = icp(tmpl_in, src_in, nn=args.icp_nn, max_iter=args.max_iter, xtol=args.xtol)
     T = norm.transform_to_original(result.transform) if norm else result.transform
@@ -81,6 +84,8 @@ def run(args) -> int:
     out["transform"] = T.tolist()
     out.update(backend=backend_desc, template_points=int(template.shape[0]),
                source_points=int(source.shape[0]), normalized=bool(norm))
+    if core:
+        out.update(core, core_simulated=simulated)
     if T_gt is not None:
         rot, trans = registration_errors(T, T_gt)
         out.update(rot_err_deg=rot, trans_err=trans)
@@ -100,6 +105,7 @@ def run(args) -> int:
         print(f"extractor calls: {result.extractor_calls}")
         print(f"time: {result.time_s:.4f} s (feature extraction {result.time_features_s:.4f} s, "
               f"other {result.time_other_s:.4f} s)")
+        print_core_report(core, simulated)
     else:
         print(f"time: {result.time_s:.4f} s")
     if T_gt is not None:

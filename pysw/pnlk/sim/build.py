@@ -109,9 +109,8 @@ class Build:
         """Run a cocotb test module against this build; returns parsed results (never exits)."""
         self.ensure()
         runner = _verilator_runner()
-        env = {"PYTHONPATH": os.pathsep.join([str(test_dir or sim_dir())] + sys.path),
-               # numpy/torch in the simulator process: idle BLAS threads only steal the CPU
-               "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+        # numpy/torch in the simulator process: idle BLAS threads only steal the CPU
+        env = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
         env.update(extra_env or {})
         results = self.directory / results_name
         with contextlib.suppress(FileNotFoundError):
@@ -135,6 +134,39 @@ class Build:
         if not results.is_file():
             raise SimulationError(f"no results from {test_module} on {self.name}")
         return Results.parse(results)
+
+
+    def launch(self, test_module: str, run_dir: Path, extra_env: dict | None = None,
+               log_path: Path | None = None) -> "subprocess.Popen":
+        """Start the simulator on ``test_module`` in the background; returns the process.
+
+        The process gets its own session (so it and its children can be killed as a group) and,
+        on Linux, SIGKILL if this process dies. Its output goes to ``log_path``.
+        """
+        import subprocess
+
+        self.ensure()
+        run_dir.mkdir(parents=True, exist_ok=True)
+        log = open(log_path or run_dir / "sim.log", "w")
+        runner = _verilator_runner(popen={"stdout": log, "stderr": subprocess.STDOUT,
+                                          "start_new_session": True,
+                                          "preexec_fn": _die_with_parent})
+        env = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+        env.update(extra_env or {})
+        saved = os.environ.pop("PYTEST_CURRENT_TEST", None)
+        # the runner passes this process's sys.path as the simulator's PYTHONPATH
+        sys.path.insert(0, str(sim_dir()))
+        try:
+            runner.test(test_module=test_module, hdl_toplevel=self.toplevel,
+                        hdl_toplevel_lang="verilog", build_dir=str(self.directory),
+                        test_dir=str(run_dir), extra_env=env, waves=self.waves,
+                        results_xml=str(run_dir / "results.xml"))
+        finally:
+            sys.path.remove(str(sim_dir()))
+            if saved is not None:
+                os.environ["PYTEST_CURRENT_TEST"] = saved
+            log.close()
+        return runner.process
 
 
 @dataclass
@@ -171,22 +203,45 @@ class Results:
             raise SimulationError(f"{what}: {len(self.failed)} cocotb test(s) failed:\n{lines}")
 
 
-def _verilator_runner():
-    """cocotb's Verilator runner without ``--public-flat-rw``.
+def _verilator_runner(popen: dict | None = None):
+    """cocotb's Verilator runner without ``--public-flat-rw``, optionally launching in background.
 
     That flag makes every internal signal public, which stops Verilator from optimising the
     wide per-lane datapath and re-evaluates it on every clock toggle (about 3x slower here).
     Instead sim/public.vlt makes the top-level ports public, which is all cocotb touches.
+    With ``popen`` (keyword arguments of subprocess.Popen), ``test()`` starts the simulator and
+    returns at once; the process is then ``runner.process``.
     """
+    import subprocess
+
     from cocotb_tools.runner import Verilator
 
     class PnlkVerilator(Verilator):
+        process = None
+
         def _build_command(self):
             cmds = super()._build_command()
             cmds[0] = [a for a in cmds[0] if a != "--public-flat-rw"]
             return cmds
 
+        def _execute_cmds(self, cmds, cwd, stdout=None):
+            if popen is None:
+                return super()._execute_cmds(cmds, cwd, stdout)
+            (cmd,) = cmds
+            self.process = subprocess.Popen(cmd, cwd=cwd, env=self.env, **popen)
+
     return PnlkVerilator()
+
+
+def _die_with_parent() -> None:
+    """preexec_fn: ask Linux to SIGKILL the simulator when its parent dies (no orphans)."""
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
 
 
 @contextlib.contextmanager

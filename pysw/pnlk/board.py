@@ -1,0 +1,165 @@
+"""On-board deployment: load the overlay, upload the weights, register clouds on the FPGA core.
+
+Run on a PYNQ board (ZCU104, Ultra96v2) as ``python3 -m pnlk.board --bitstream pnlk.bit ...`` or
+``pnlk board ...``; with ``--sim`` the same script drives the simulated overlay (the RTL core in
+Verilator) through the same PYNQ transport code. It prints the transform, the time split into
+feature extraction and the rest (the paper's Fig. 10), and the speed-up over the same driver on
+the CPU backend. numpy only: no torch, no scipy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+from .errors import InputError, PnlkError
+
+
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    p = parser or argparse.ArgumentParser(prog="python -m pnlk.board", description=__doc__.split("\n\n")[0])
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument("--bitstream", metavar="FILE.bit", help="the overlay (its .hwh beside it)")
+    where.add_argument("--sim", action="store_true",
+                       help="no board: the simulated overlay, backed by the RTL in Verilator")
+    p.add_argument("--weights", metavar="FILE", default=None,
+                   help="weights .npz (default: the packaged trained model)")
+    p.add_argument("--bits", "-W", type=int, default=32, help="word width the core was built for")
+    p.add_argument("--frac", "-F", type=int, default=None, help="fraction bits (default W/2 - 1)")
+    p.add_argument("--core", default=None, help="IP name of the core in the overlay (default: found)")
+    p.add_argument("--dma", default=None, help="IP name of the AXI DMA (default: found)")
+    p.add_argument("--template", metavar="CLOUD", help="template cloud (.ply .off .txt .npy)")
+    p.add_argument("--source", metavar="CLOUD", help="source cloud to register onto the template")
+    p.add_argument("--sweep", metavar="DEG,...", default=None,
+                   help="instead of --source: perturb the template by each angle (the paper's "
+                        "protocol, seeded) and register each")
+    p.add_argument("--num-points", type=int, default=None, help="resample the clouds to N points")
+    p.add_argument("--normalize", action="store_true", help="unit-cube normalisation (the paper's)")
+    p.add_argument("--max-iter", type=int, default=20)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--cpu-backend", default="float", choices=("float", "fixed"),
+                   help="the CPU run the speed-up is measured against (default float)")
+    p.add_argument("--clock-mhz", type=float, default=100.0,
+                   help="core clock for converting cycles to time (default 100)")
+    p.add_argument("--timeout", type=float, default=60.0, help="seconds per core operation")
+    p.add_argument("--json", action="store_true", help="print one JSON object per registration")
+    return p
+
+
+def _pairs(args, read_cloud, resample, Normalization):
+    """(label, template, source, T_gt_src_to_tmpl or None) for each registration to run."""
+    from .geometry import perturb
+
+    if not args.template:
+        raise InputError("--template is required")
+    template = read_cloud(args.template)
+    if args.num_points:
+        template = resample(template, args.num_points, seed=args.seed)
+    norm = Normalization.unit_cube(template) if args.normalize else None
+    if norm:
+        template = norm.apply(template)
+    if args.sweep:
+        try:
+            angles = [float(a) for a in args.sweep.split(",") if a.strip()]
+        except ValueError:
+            raise InputError(f"--sweep takes comma-separated degrees, got {args.sweep!r}") from None
+        if not angles:
+            raise InputError("--sweep needs at least one angle")
+        for i, a in enumerate(angles):
+            source, T_gt = perturb(template, a, seed=args.seed + i)
+            yield f"{a:g} deg", template, source, T_gt
+        return
+    if not args.source:
+        raise InputError("give --source CLOUD, or --sweep DEG,... to perturb the template")
+    source = read_cloud(args.source)
+    if args.num_points:
+        source = resample(source, args.num_points, seed=args.seed + 1)
+    yield "pair", template, norm.apply(source) if norm else source, None
+
+
+def run(args) -> int:
+    from . import backends
+    from .data import Normalization, read_cloud, resample
+    from .geometry import registration_errors
+    from .registration import PointNetLK
+
+    pairs = list(_pairs(args, read_cloud, resample, Normalization))
+    cfg = {"bits": args.bits, "frac": args.frac, "core": args.core, "dma": args.dma,
+           "timeout_s": args.timeout}
+    if args.sim:
+        cfg["sim"] = True
+        print("[board] no board: using the simulated overlay (RTL core in Verilator); feature "
+              "times below are simulation times, board times are projected from cycles")
+    else:
+        cfg["overlay"] = args.bitstream
+    t0 = time.perf_counter()
+    fpga = backends.create("pynq", args.weights, **cfg)
+    try:
+        info = fpga.driver.info
+        print(f"[board] overlay loaded and weights uploaded in {time.perf_counter() - t0:.2f} s: "
+              f"{info.describe()}; upload {fpga.driver.last_cycles:,} cycles")
+        cpu_cfg = {"bits": args.bits, "frac": args.frac} if args.cpu_backend == "fixed" else {}
+        cpu = backends.create(args.cpu_backend, fpga.weights, **cpu_cfg)
+        for label, template, source, T_gt in pairs:
+            calls0, cyc0 = fpga.calls, fpga.cycles
+            res = PointNetLK(fpga, max_iter=args.max_iter).register(template, source)
+            calls = fpga.calls - calls0
+            cycles = fpga.cycles - cyc0
+            ref = PointNetLK(cpu, max_iter=args.max_iter).register(template, source)
+            board_feat = cycles / (args.clock_mhz * 1e6)
+            feat_s = board_feat if args.sim else res.time_features_s
+            total = feat_s + res.time_other_s
+            out = {
+                "case": label, "transform": res.transform.tolist(), "iterations": res.iterations,
+                "converged": res.converged, "extractions": calls, "core_cycles": cycles,
+                "time_features_s": feat_s, "time_other_s": res.time_other_s, "time_s": total,
+                "time_features_measured": not args.sim,
+                "cpu_backend": args.cpu_backend, "cpu_time_s": ref.time_s,
+                "cpu_time_features_s": ref.time_features_s, "speedup": ref.time_s / total,
+                "speedup_features": ref.time_features_s / feat_s if feat_s > 0 else None,
+                "simulation_wall_s": res.time_features_s if args.sim else None,
+            }
+            if T_gt is not None:
+                out["rot_err_deg"], out["trans_err"] = registration_errors(res.transform, T_gt)
+            if args.json:
+                print(json.dumps(out))
+                continue
+            print(f"\n== {label}: {template.shape[0]} / {source.shape[0]} points")
+            print("transform (source -> template):")
+            for row in res.transform:
+                print("  " + " ".join(f"{v:11.6f}" for v in row))
+            print(f"iterations {res.iterations} ({'converged' if res.converged else res.reason}), "
+                  f"{calls} feature extractions, {cycles:,} core cycles")
+            src = "projected from cycles at" if args.sim else "measured, core at"
+            print(f"time: {1e3 * total:.2f} ms = feature extraction {1e3 * feat_s:.2f} ms "
+                  f"({src} {args.clock_mhz:g} MHz) + rest {1e3 * res.time_other_s:.2f} ms "
+                  f"(feature extraction {100 * feat_s / total:.1f}%)")
+            print(f"CPU ({args.cpu_backend}): {1e3 * ref.time_s:.2f} ms (feature extraction "
+                  f"{1e3 * ref.time_features_s:.2f} ms); speed-up {out['speedup']:.2f}x overall"
+                  + (f", {out['speedup_features']:.1f}x on feature extraction" if feat_s else ""))
+            if args.sim:
+                print(f"(simulation wall time of the feature extraction: {res.time_features_s:.1f} s)")
+            if T_gt is not None:
+                print(f"error: rotation {out['rot_err_deg']:.4f} deg, translation {out['trans_err']:.6f}")
+    finally:
+        fpga.close()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return run(args)
+    except PnlkError as e:
+        print(f"pnlk board: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("pnlk board: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

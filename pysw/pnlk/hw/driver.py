@@ -1,0 +1,218 @@
+"""The device driver of the pnlk core, written once over a :class:`~pnlk.hw.transport.Transport`.
+
+It runs unchanged against the Verilator simulation and on a PYNQ board (numpy only):
+
+    drv = CoreDriver(transport)             # reads and checks the identification registers
+    drv.check_model(widths, fmt)            # refuses weights the core was not built for
+    drv.load_weights(qnet)                  # mode 0, checks the CRC-carrying ack
+    phi = drv.extract(points_q)             # mode 1, (N, 3) int -> (K,) int
+    drv.last_cycles                         # the core's own cycle count of that operation
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import DeviceError, DeviceTimeout, WeightsError
+from ..quant import FixedPoint
+from . import protocol
+from .regmap import regmap
+from .transport import Transport
+
+KIND_NAMES = {1: "handwritten RTL", 2: "Vitis HLS"}
+
+
+@dataclass(frozen=True)
+class CoreInfo:
+    """What a core was built for, read from its configuration registers."""
+
+    kind: int
+    version: tuple[int, int]
+    bits: int
+    frac: int
+    widths: tuple[int, ...]
+    par: tuple[int, ...]
+
+    @property
+    def fmt(self) -> FixedPoint:
+        return FixedPoint(self.bits, self.frac)
+
+    @property
+    def feature_dim(self) -> int:
+        return self.widths[-1]
+
+    @property
+    def interval(self) -> int:
+        """Ideal pipeline interval per point, max_l D_{l-1} D_l / B_l cycles."""
+        return max(a * b // p for a, b, p in zip(self.widths[:-1], self.widths[1:], self.par))
+
+    def describe(self) -> str:
+        return (f"{KIND_NAMES.get(self.kind, f'kind {self.kind}')} core v{self.version[0]}."
+                f"{self.version[1]}, widths {'-'.join(map(str, self.widths))}, W={self.bits} "
+                f"F={self.frac}, B={'/'.join(map(str, self.par))}")
+
+
+class CoreDriver:
+    """Weight upload and feature extraction on one core. Every wait has a timeout."""
+
+    def __init__(self, transport: Transport, timeout_s: float = 60.0):
+        self.transport = transport
+        self.timeout_s = float(timeout_s)
+        self.rm = regmap()
+        self.last_cycles = 0
+        self.last_status: dict = {}
+        self.weights_loaded = False
+        self.info = self.read_info()
+
+    # -- registers ----------------------------------------------------------------------------
+
+    def _read(self, name: str, index: int = 0) -> int:
+        return int(self.transport.reg_read(self.rm[name].at(index)))
+
+    def _write(self, name: str, value: int) -> None:
+        self.transport.reg_write(self.rm[name].at(0), int(value) & 0xFFFFFFFF)
+
+    def _field(self, reg: str, field: str, value: int) -> int:
+        return self.rm[reg].field(field).get(value)
+
+    def read_info(self) -> CoreInfo:
+        """Read the identification registers; probe once if they read 0 (an HLS core)."""
+        cid = self._read("CORE_ID")
+        if cid == 0:
+            # An HLS core's read-only registers are outputs: they fill after one operation.
+            # MODE=2 does no stream traffic and ends at once (docs/protocol.md).
+            self._run_control_only(mode=2)
+            cid = self._read("CORE_ID")
+        if cid != self.rm.core_id:
+            raise DeviceError(
+                f"no pnlk core answers here: CORE_ID reads 0x{cid:08X}, expected "
+                f"0x{self.rm.core_id:08X} ('PNLK'); check the overlay's IP name and address")
+        ver = self._read("VERSION")
+        version = (self._field("VERSION", "MAJOR", ver), self._field("VERSION", "MINOR", ver))
+        if version[0] != self.rm.protocol_version[0]:
+            raise DeviceError(f"the core speaks protocol {version[0]}.{version[1]}, this driver "
+                              f"{self.rm.protocol_version[0]}.{self.rm.protocol_version[1]}")
+        fmt = self._read("CFG_FORMAT")
+        layers = self._field("CFG_FORMAT", "LAYERS", fmt)
+        if not 1 <= layers <= self.rm.max_layers:
+            raise DeviceError(f"the core reports {layers} layers; its configuration registers "
+                              "are not readable")
+        widths = tuple(self._read("CFG_DIM", i) for i in range(layers + 1))
+        par = tuple(self._read("CFG_PAR", i) for i in range(layers))
+        return CoreInfo(kind=self._field("VERSION", "KIND", ver), version=version,
+                        bits=self._field("CFG_FORMAT", "W", fmt),
+                        frac=self._field("CFG_FORMAT", "F", fmt), widths=widths, par=par)
+
+    def status(self) -> dict:
+        """STATUS and the counters of the last operation (reading clears the sticky bits)."""
+        st = self._read("STATUS")
+        err = self._field("STATUS", "ERR", st)
+        return {
+            "err": err, "err_name": self.rm.error_name(err),
+            "weights_valid": bool(self._field("STATUS", "WEIGHTS_VALID", st)),
+            "start_ignored": bool(self._field("STATUS", "START_IGNORED", st)),
+            "bad_write": bool(self._field("STATUS", "BAD_WRITE", st)),
+            "words": self._read("WORDS"), "points": self._read("POINTS"),
+            "crc": self._read("WEIGHT_CRC"),
+            "cycles": self._read("CYCLES_LO") | (self._read("CYCLES_HI") << 32),
+        }
+
+    def check_model(self, widths, fmt: FixedPoint) -> None:
+        """Raise WeightsError unless the core was built for these widths, W and F."""
+        widths = tuple(int(d) for d in widths)
+        if widths != self.info.widths:
+            raise WeightsError(
+                f"the weights have widths {'-'.join(map(str, widths))} but the core was built "
+                f"for {'-'.join(map(str, self.info.widths))}; use a matching bitstream or model")
+        if (fmt.bits, fmt.frac) != (self.info.bits, self.info.frac):
+            raise WeightsError(
+                f"the driver is set to W={fmt.bits} F={fmt.frac} but the core was built for "
+                f"W={self.info.bits} F={self.info.frac}")
+
+    # -- operations ---------------------------------------------------------------------------
+
+    def _start(self, mode: int, num_points: int = 0) -> None:
+        ctrl = self._read("AP_CTRL")
+        if not self._field("AP_CTRL", "AP_IDLE", ctrl):
+            raise DeviceError(f"the core is busy (AP_CTRL=0x{ctrl:02X}); a previous operation "
+                              "did not finish")
+        self._write("MODE", mode)
+        self._write("NUM_POINTS", num_points)
+        self._write("AP_CTRL", 1 << self.rm["AP_CTRL"].field("AP_START").lsb)
+
+    def _wait_done(self, what: str, deadline: float) -> None:
+        while True:
+            ctrl = self._read("AP_CTRL")
+            if self._field("AP_CTRL", "AP_DONE", ctrl):
+                return
+            if time.monotonic() > deadline:
+                raise DeviceTimeout(f"{what}: the core did not finish within {self.timeout_s:g} s "
+                                    f"(AP_CTRL=0x{ctrl:02X})")
+            self.transport.wait_cycles(16)
+
+    def _run_control_only(self, mode: int) -> None:
+        deadline = time.monotonic() + self.timeout_s
+        self._start(mode)
+        self._wait_done(f"probe (MODE={mode})", deadline)
+
+    def _max_cycles(self, in_words: int, out_words: int) -> int:
+        """A generous cycle budget for one operation, for the simulator's watchdog."""
+        info = getattr(self, "info", None)
+        interval = info.interval if info else 4096
+        fill = 8 * interval + 1024
+        return 4 * (fill + in_words * (interval // 3 + 2) + out_words) + 100_000
+
+    def _operation(self, mode: int, words: np.ndarray, num_points: int, reply_words: int,
+                   what: str) -> np.ndarray:
+        t = self.transport
+        if t.max_words is not None and len(words) > t.max_words:
+            raise DeviceError(
+                f"{what}: the frame is {len(words)} words ({4 * len(words)} bytes) but one DMA "
+                f"transfer carries at most {t.max_words} words; rebuild the board design with a "
+                f"wider AXI DMA buffer-length register (c_sg_length_width)")
+        deadline = time.monotonic() + self.timeout_s
+        t.recv_start(reply_words)
+        self._start(mode, num_points)
+        if len(words):
+            t.send(words)
+        reply = t.recv_wait(self.timeout_s, max_cycles=self._max_cycles(len(words), reply_words))
+        self._wait_done(what, deadline)
+        if not t.send_done():
+            t.flush()  # a long frame: the core left words unread (docs/protocol.md)
+        self.last_status = st = self.status()
+        self.last_cycles = st["cycles"]
+        return reply
+
+    def load_weights(self, qnet) -> None:
+        """Upload a :class:`pnlk.quant.QuantizedNet`; raises DeviceError unless the ack is right."""
+        self.check_model(qnet.widths, qnet.fmt)
+        words = protocol.pack_weights(qnet)
+        self.weights_loaded = False
+        reply = self._operation(protocol.MODE_WEIGHTS, words, 0, 1, "weight upload")
+        if len(reply) != 1:
+            raise DeviceError(f"weight upload: expected a 1-word ack, got {len(reply)} words")
+        protocol.check_ack(int(reply[0]), words)
+        if not self.last_status["weights_valid"]:
+            raise DeviceError("weight upload: the ack is right but STATUS.WEIGHTS_VALID is 0")
+        self.weights_loaded = True
+
+    def extract(self, points_q: np.ndarray) -> np.ndarray:
+        """Integer global feature (K,) int64 of integer points (N, 3)."""
+        if not self.weights_loaded:
+            raise DeviceError("feature extraction before a successful weight upload")
+        n = int(points_q.shape[0])
+        if n < 1:
+            raise DeviceError("feature extraction needs at least one point")
+        words = protocol.pack_points(points_q, self.info.bits)
+        k = self.info.feature_dim
+        reply = self._operation(protocol.MODE_FEATURES, words, n, k, f"extraction of {n} points")
+        st = self.last_status
+        if st["err"]:
+            raise DeviceError(f"extraction of {n} points failed: the core reported "
+                              f"ERR_{st['err_name']} ({self.rm.error_doc(st['err'])})")
+        if st["points"] != n:
+            raise DeviceError(f"extraction of {n} points: the core pooled {st['points']}")
+        return protocol.unpack_features(reply, k, self.info.bits)

@@ -1,0 +1,127 @@
+"""The driver's transport on a PYNQ board: MMIO for the registers, an AXI DMA for the streams.
+
+Works with a real ``pynq.Overlay`` and ``pynq.allocate`` on a ZCU104 or Ultra96v2, and with
+:class:`pnlk.sim.overlay.SimOverlay` / ``sim_allocate``, which offer the same attributes backed
+by the RTL simulation, so this code is exercised end to end without a board.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..errors import DeviceError, DeviceTimeout
+from .transport import Transport
+
+#: IP types (VLNV prefixes) of the two cores and of the AXI DMA in a board design's .hwh.
+CORE_TYPES = ("pnlk:pnlk:pnlk_core", "xilinx.com:hls:pnlk_core")
+DMA_TYPE = "xilinx.com:ip:axi_dma"
+_DMACR_RESET = 0x4  # MM2S_DMACR.Reset: a soft reset of both channels (PG021)
+
+
+def _find_ip(overlay, name: str | None, types: tuple[str, ...], what: str) -> str:
+    ip_dict = getattr(overlay, "ip_dict", {})
+    if name is not None:
+        if name not in ip_dict:
+            raise DeviceError(f"the overlay has no IP named {name!r}; it has {sorted(ip_dict)}")
+        return name
+    found = [n for n, d in ip_dict.items() if str(d.get("type", "")).startswith(types)]
+    if len(found) != 1:
+        raise DeviceError(f"expected one {what} in the overlay ({' or '.join(types)}), found "
+                          f"{found or 'none'}; pass its name explicitly")
+    return found[0]
+
+
+class PynqTransport(Transport):
+    """Registers by MMIO on the core's IP, streams through one AXI DMA (simple mode)."""
+
+    def __init__(self, overlay, allocate=None, core: str | None = None, dma: str | None = None,
+                 poll_s: float = 20e-6):
+        if allocate is None:
+            from pynq import allocate  # only on a board
+        self.overlay = overlay
+        self.allocate = allocate
+        self.core_name = _find_ip(overlay, core, CORE_TYPES, "pnlk core")
+        self.dma_name = _find_ip(overlay, dma, (DMA_TYPE,), "AXI DMA")
+        self.ip = getattr(overlay, self.core_name)
+        self.dma = getattr(overlay, self.dma_name)
+        if not hasattr(self.dma, "sendchannel") or not hasattr(self.dma, "recvchannel"):
+            raise DeviceError(f"{self.dma_name} needs both an MM2S and an S2MM channel")
+        self.max_words = int(self.dma.buffer_max_size) // 4
+        self.poll_s = poll_s
+        self._bufs: dict[str, object] = {}
+        self._rx = None
+        self._rx_words = 0
+
+    def _buffer(self, role: str, words: int):
+        """A cached contiguous buffer of at least ``words`` uint32 (pynq.allocate is slow)."""
+        buf = self._bufs.get(role)
+        if buf is None or buf.shape[0] < words:
+            if buf is not None and hasattr(buf, "freebuffer"):
+                buf.freebuffer()
+            buf = self.allocate(shape=(max(words, 1024),), dtype=np.uint32)
+            self._bufs[role] = buf
+        return buf
+
+    def reg_read(self, offset: int) -> int:
+        return int(self.ip.mmio.read(offset))
+
+    def reg_write(self, offset: int, value: int) -> None:
+        self.ip.mmio.write(offset, int(value) & 0xFFFFFFFF)
+
+    def send(self, words: np.ndarray) -> None:
+        n = len(words)
+        if n > self.max_words:
+            raise DeviceError(f"a {n}-word frame exceeds the DMA limit of {self.max_words} words")
+        buf = self._buffer("tx", n)
+        buf[:n] = words
+        buf.flush()  # the DMA reads memory, not the CPU cache
+        self.dma.sendchannel.transfer(buf, nbytes=4 * n)
+
+    def send_done(self) -> bool:
+        return bool(self.dma.sendchannel.idle)
+
+    def recv_start(self, max_words: int) -> None:
+        if max_words > self.max_words:
+            raise DeviceError(f"a {max_words}-word reply exceeds the DMA limit of "
+                              f"{self.max_words} words")
+        self._rx = self._buffer("rx", max_words)
+        self._rx_words = max_words
+        self.dma.recvchannel.transfer(self._rx, nbytes=4 * max_words)
+
+    def recv_wait(self, timeout_s: float, max_cycles: int | None = None) -> np.ndarray:
+        ch = self.dma.recvchannel
+        deadline = time.monotonic() + timeout_s
+        while not ch.idle:
+            if getattr(ch, "error", False):
+                raise DeviceError("the AXI DMA receive channel reports an error (a reply longer "
+                                  "than armed, or a memory fault)")
+            if time.monotonic() > deadline:
+                raise DeviceTimeout(f"no reply from the core within {timeout_s:g} s (the S2MM "
+                                    "DMA channel is still waiting)")
+            time.sleep(self.poll_s)
+        ch.wait()  # returns at once when idle; invalidates the buffer, sets .transferred
+        n = int(ch.transferred) // 4 if getattr(ch, "transferred", 0) else self._rx_words
+        self._rx.invalidate()
+        return np.array(self._rx[:n], dtype=np.uint32)
+
+    def flush(self) -> None:
+        """Reset the DMA (both channels), dropping the words the core left unread."""
+        mmio = self.dma.mmio
+        mmio.write(0x00, _DMACR_RESET)
+        deadline = time.monotonic() + 1.0
+        while mmio.read(0x00) & _DMACR_RESET:
+            if time.monotonic() > deadline:
+                raise DeviceTimeout("the AXI DMA did not come out of reset")
+        self.dma.sendchannel.start()
+        self.dma.recvchannel.start()
+
+    def close(self) -> None:
+        for buf in self._bufs.values():
+            if hasattr(buf, "freebuffer"):
+                buf.freebuffer()
+        self._bufs.clear()
+
+    def describe(self) -> str:
+        return f"PYNQ overlay ({self.core_name} via {self.dma_name})"
