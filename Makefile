@@ -39,9 +39,12 @@ test-quick: $(STAMP)
 	$(PY) -m pytest -m "not slow and not sim" $(PYTEST_ARGS)
 
 # The default core (the paper's 5-layer model, W=32): build once, run the cocotb regression and
-# print the summary. CONFIG=... picks another configuration (`pnlk sim --list`), WAVES=1 dumps FST.
+# print the summary. CONFIG=... picks another configuration (`pnlk sim --list`), WAVES=1 dumps FST,
+# CORE=hls HLS_RTL=<exported syn/verilog dir> runs the same regression on the HLS core.
 sim: $(STAMP)
-	$(PNLK) sim --config $(CONFIG) $(if $(WAVES),--waves,)
+	@if [ "$(origin CORE)" = "command line" ] && [ "$(CORE)" = "hls" ] && [ -z "$(HLS_RTL)" ]; then \
+	  echo "make sim CORE=hls needs HLS_RTL=<exported syn/verilog dir> (see hls/README.md)" >&2; exit 2; fi
+	$(PNLK) sim --config $(CONFIG) $(if $(WAVES),--waves,) $(if $(HLS_RTL),--core hls --hls-rtl $(HLS_RTL),)
 
 lint: $(STAMP)
 	$(PNLK) lint

@@ -17,6 +17,7 @@ from cocotbext.axi import (AxiLiteBus, AxiLiteMaster, AxiStreamBus, AxiStreamFra
                            AxiStreamSink, AxiStreamSource)
 
 import cocotb
+from cocotb.simtime import get_sim_time
 from pnlk.hw import protocol, register_map
 
 CLK_NS = 10  # 100 MHz, the paper's clock
@@ -167,14 +168,18 @@ class CoreBench:
         """
         timeout_cycles = timeout_cycles or 1_000_000
         self.words_sent = 0
+        t0 = get_sim_time("ns")
         await self.start(mode, num_points)
         sender = cocotb.start_soon(self.send(words, last=last, chunk=chunk)) if len(words) else None
         reply = await self.recv(timeout_cycles, what=f"mode {mode} reply") if reply_words else None
+        sim_cycles = round((get_sim_time("ns") - t0) / CLK_NS)
         await self.wait_done()
         if sender is not None and not sender.done():
             sender.cancel()
             self.flush()
-        return reply, await self.status()
+        st = await self.status()
+        st["sim_cycles"] = sim_cycles  # start write to last reply word, as the bench saw it
+        return reply, st
 
     async def upload(self, words, **kw):
         reply, st = await self.operation(protocol.MODE_WEIGHTS, words, reply_words=1, **kw)

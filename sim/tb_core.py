@@ -75,6 +75,16 @@ def extraction_timeout(n: int) -> int:
     return 4 * (fill + n * (CORE.ideal_interval + 8) + 3 * n + 2 * K) + 10_000
 
 
+async def core_kind(tb: CoreBench) -> int:
+    """VERSION.KIND of the core under test (1 RTL, 2 HLS), read without side effects if it can."""
+    ver = await tb.read("VERSION")
+    if ver == 0:  # an HLS core publishes its read-only registers after its first operation
+        await tb.start(2)
+        await tb.wait_done()
+        ver = await tb.read("VERSION")
+    return tb.field("VERSION", "KIND", ver)
+
+
 async def fresh(dut, upload: bool = True) -> CoreBench:
     tb = CoreBench(dut)
     await tb.reset()
@@ -111,9 +121,11 @@ async def registers_reset_and_access(dut):
     assert await tb.read("AP_CTRL") == 0x4, "after reset only AP_IDLE is set"
     for name in ("GIE", "IER", "ISR", "MODE", "NUM_POINTS", "STATUS", "WORDS", "POINTS", "CYCLES_LO"):
         assert await tb.read(name) == 0, f"{name} resets to 0"
+    kind = await core_kind(tb)
+    record("core_kind", kind)
+    assert kind in (1, 2), f"VERSION.KIND = {kind}"
     assert await tb.read("CORE_ID") == rm.core_id
     ver = await tb.read("VERSION")
-    assert tb.field("VERSION", "KIND", ver) == 1
     assert (tb.field("VERSION", "MAJOR", ver), tb.field("VERSION", "MINOR", ver)) == rm.protocol_version
     fmt = await tb.read("CFG_FORMAT")
     assert (tb.field("CFG_FORMAT", "W", fmt), tb.field("CFG_FORMAT", "F", fmt),
@@ -129,14 +141,16 @@ async def registers_reset_and_access(dut):
     await tb.axil.write(tb.off("NUM_POINTS") + 1, b"\xff")
     assert await tb.read("NUM_POINTS") == 0x1234FF78
     await tb.write("MODE", 0)
-    # writes to read-only and unmapped offsets are ignored and flagged (sticky, clear on read)
+    # writes to read-only and unmapped offsets are ignored (and, RTL only, flagged: sticky,
+    # clear on read; an HLS-generated adapter has no such flag, hls/README.md)
     for off in rm.readonly_offsets()[:4] + [0xFC, 0x14]:
         await tb.axil.write_dword(off, 0xDEADBEEF)
     assert await tb.read("CORE_ID") == rm.core_id and await tb.read("WORDS") == 0
-    st = await tb.read("STATUS")
-    assert tb.field("STATUS", "BAD_WRITE", st) == 1
-    assert tb.field("STATUS", "BAD_WRITE", await tb.read("STATUS")) == 0, "BAD_WRITE clears on read"
-    assert await tb.axil.read_dword(0xFC) == 0 and await tb.axil.read_dword(0x54) == 0
+    if kind == 1:
+        st = await tb.read("STATUS")
+        assert tb.field("STATUS", "BAD_WRITE", st) == 1
+        assert tb.field("STATUS", "BAD_WRITE", await tb.read("STATUS")) == 0, "BAD_WRITE clears on read"
+    assert await tb.axil.read_dword(0xFC) == 0
     assert await tb.read("AP_CTRL") == 0x4
 
 
@@ -378,7 +392,9 @@ async def bad_framing(dut):
     await tb.wait_done()
     await sender
     st = await tb.status()
-    assert st["start_ignored"] == 1 and st["err"] == 0 and st["points"] == n
+    assert st["err"] == 0 and st["points"] == n
+    if await core_kind(tb) == 1:
+        assert st["start_ignored"] == 1, "the RTL core flags an ignored ap_start"
     assert np.array_equal(protocol.unpack_features(reply, K, CORE.bits), want)
     assert tb.field("AP_CTRL", "AP_START", await tb.read("AP_CTRL")) == 0, "no second run queued"
     # and the core still works normally
@@ -401,7 +417,9 @@ async def throughput(dut):
     t0 = time.perf_counter()
     full = await check_cloud(tb, cloud(rng, n))
     wall = time.perf_counter() - t0
-    c0, c1 = small["status"]["cycles"], full["status"]["cycles"]
+    # the core's own counter; an HLS core has none (0), so use the bench's view of the same span
+    key = "cycles" if full["status"]["cycles"] else "sim_cycles"
+    c0, c1 = small["status"][key], full["status"][key]
     per_point = (c1 - c0) / (n - n0)
     util = CORE.utilization(per_point)
     speed = c1 / wall

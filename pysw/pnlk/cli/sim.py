@@ -19,6 +19,11 @@ def add_parser(sub) -> None:
     p.add_argument("--test", default=None, help="run only this cocotb test")
     p.add_argument("--waves", action="store_true", help="record an FST waveform (dump.fst in sim/)")
     p.add_argument("--list", action="store_true", help="list the configurations and exit")
+    p.add_argument("--core", choices=("rtl", "hls"), default="rtl",
+                   help="rtl: the handwritten core (default); hls: an exported Verilog directory "
+                        "(--hls-rtl), e.g. Vitis HLS's syn/verilog, run by the same testbench")
+    p.add_argument("--hls-rtl", metavar="DIR", default=None,
+                   help="with --core hls: the exported Verilog folder (top module pnlk_core)")
     p.set_defaults(func=run)
     lp = sub.add_parser("lint", help="verilator --lint-only -Wall on the RTL")
     lp.add_argument("--config", action="append", choices=sorted(CONFIGS),
@@ -56,12 +61,14 @@ def run(args) -> int:
     if args.points < 16:
         raise InputError("--points must be at least 16 (steady state is measured from two runs)")
     config = get_config(args.config)
+    if (args.core == "hls") != bool(args.hls_rtl):
+        raise InputError("--core hls needs --hls-rtl DIR (and --hls-rtl needs --core hls)")
     weights = _weights_for(config, args.weights)
     print(f"[pnlk] {config.summary()}; weights: {weights or 'seeded random (seed 0)'}")
     if args.waves:
         os.environ["WAVES"] = "1"
     results, figures = run_regression(config, weights=weights, perf_points=args.points,
-                                      waves=args.waves, testcase=args.test)
+                                      waves=args.waves, testcase=args.test, rtl_dir=args.hls_rtl)
     print(format_summary(config, results, figures))
     return 0 if results.ok else 1
 

@@ -117,6 +117,9 @@ class Build:
             results.unlink()
         # cocotb's runner calls sys.exit when tests fail under pytest; we read the file instead.
         saved = os.environ.pop("PYTEST_CURRENT_TEST", None)
+        # the runner passes this process's sys.path as the simulator's PYTHONPATH: the benches
+        # in sim/ stay importable whatever the working directory
+        sys.path.insert(0, str(sim_dir()))
         try:
             runner.test(
                 test_module=test_module, hdl_toplevel=self.toplevel, hdl_toplevel_lang="verilog",
@@ -129,6 +132,7 @@ class Build:
                 raise SimulationError(f"the simulator exited with status {e.code} before writing "
                                       f"results ({self.name}, {test_module})") from None
         finally:
+            sys.path.remove(str(sim_dir()))
             if saved is not None:
                 os.environ["PYTEST_CURRENT_TEST"] = saved
         if not results.is_file():

@@ -101,6 +101,29 @@ class CoreConfig:
                      parameters=self.parameters(), includes=[rtl], waves=waves,
                      build_args=["-Wall", *SIM_FLAGS])
 
+    def exported_build(self, rtl_dir, waves: bool = False) -> Build:
+        """A Verilator build of an exported Verilog directory (e.g. Vitis HLS's ``syn/verilog``).
+
+        The directory's ``*.v`` files are used unchanged, with top ``pnlk_core``; its parameters
+        are whatever the tool baked in (the testbench checks them against this configuration
+        through the CFG registers). Tool-generated RTL is not lint-clean, so lint warnings are
+        not fatal here.
+        """
+        from pathlib import Path
+
+        d = Path(rtl_dir).resolve()
+        sources = sorted(d.glob("*.v"))
+        if not sources:
+            raise InputError(f"{d}: no Verilog (*.v) files; point at the exported syn/verilog folder")
+        if not any("module pnlk_core" in p.read_text(errors="replace") for p in sources):
+            raise InputError(f"{d}: no module pnlk_core in its Verilog files")
+        import hashlib
+
+        tag = hashlib.sha256(str(d).encode()).hexdigest()[:8]
+        return Build(name=f"export-{self.name}-{tag}", toplevel="pnlk_core",
+                     sources=[PUBLIC_VLT] + sources, includes=[d], waves=waves,
+                     build_args=["-Wno-fatal", "-Wno-lint", "-Wno-style", *SIM_FLAGS])
+
     def summary(self) -> str:
         return (f"{self.name}: widths {'-'.join(map(str, self.widths))}, W={self.bits} F={self.frac}, "
                 f"B={'/'.join(map(str, self.par))} ({self.multipliers} multipliers)")

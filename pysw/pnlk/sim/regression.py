@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
 import time
 from dataclasses import asdict
@@ -16,9 +17,15 @@ from .config import CoreConfig
 def run_regression(config: CoreConfig, weights: str | os.PathLike | None = None,
                    perf_points: int | None = None, waves: bool = False,
                    testcase: str | None = None, seed: int = 0, log=print,
-                   cloud_sizes: list[int] | None = None) -> tuple[Results, dict]:
-    """Build (once) and run the regression; returns the results and the summary figures."""
-    build = config.build(waves=waves).ensure(log=log)
+                   cloud_sizes: list[int] | None = None,
+                   rtl_dir: str | os.PathLike | None = None) -> tuple[Results, dict]:
+    """Build (once) and run the regression; returns the results and the summary figures.
+
+    ``rtl_dir``: run the same testbench on an exported Verilog directory (the HLS core) built
+    for ``config``, instead of the handwritten RTL.
+    """
+    build = (config.exported_build(rtl_dir, waves=waves) if rtl_dir
+             else config.build(waves=waves)).ensure(log=log)
     with tempfile.TemporaryDirectory(prefix="pnlk-tb-") as tmp:
         summary = Path(tmp) / "summary.json"
         tb_cfg = {
@@ -31,7 +38,13 @@ def run_regression(config: CoreConfig, weights: str | os.PathLike | None = None,
         if cloud_sizes:
             tb_cfg["cloud_sizes"] = list(cloud_sizes)
         t0 = time.perf_counter()
-        results = build.run("tb_core", test_dir=sim_dir(), testcase=testcase,
+        # an exported directory may hold memory images ($readmemh) that the simulation loads
+        # from its working directory
+        run_dir = Path(tmp) / "run"
+        run_dir.mkdir()
+        for f in (Path(rtl_dir).glob("*.dat") if rtl_dir else []):
+            shutil.copy(f, run_dir)
+        results = build.run("tb_core", test_dir=run_dir if rtl_dir else sim_dir(), testcase=testcase,
                             extra_env={"PNLK_TB": json.dumps(tb_cfg)}, seed=seed,
                             results_name=f"results-{os.getpid()}.xml")
         figures = json.loads(summary.read_text()) if summary.is_file() else {}
@@ -41,7 +54,8 @@ def run_regression(config: CoreConfig, weights: str | os.PathLike | None = None,
 
 
 def format_summary(config: CoreConfig, results: Results, figures: dict) -> str:
-    lines = [f"== pnlk core regression: {config.summary()}"]
+    kind = {1: "handwritten RTL", 2: "HLS"}.get(figures.get("core_kind"), "core")
+    lines = [f"== pnlk core regression ({kind}): {config.summary()}"]
     lines.append(f"   cocotb tests: {len(results.passed)} passed, {len(results.failed)} failed, "
                  f"{len(results.skipped)} skipped")
     if "ack" in figures:
