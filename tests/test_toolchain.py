@@ -25,7 +25,8 @@ def test_setup_exports_verilator_root_and_path():
 
 def test_smoke_testbench_builds_and_runs(tmp_path):
     smoke = repo_root() / "sim" / "smoke"
-    build = Build(name="smoke-w12", toplevel="pnlk_smoke", sources=[smoke / "pnlk_smoke.v"],
+    build = Build(name="smoke-w12", toplevel="pnlk_smoke",
+                  sources=[smoke / "public.vlt", smoke / "pnlk_smoke.v"],
                   parameters={"W": "12"}, build_args=["-Wall"], root=tmp_path)
     results = build.run("tb_smoke")
     results.raise_for_failures("smoke")
