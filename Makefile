@@ -48,6 +48,7 @@ sim: $(STAMP)
 
 lint: $(STAMP)
 	$(PNLK) lint
+	$(VENV)/bin/ruff check --select F,E9 pysw tests sim examples
 
 regmap: $(STAMP)
 	$(PNLK) regmap --write

@@ -2,30 +2,16 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 from pnlk import FixedPoint, random_weights
 
+from .helpers import assert_clean_error, pnlk
 from .reference import reference_feature
 
 PAPER = (3, 64, 64, 64, 128, 1024)
-
-
-def pnlk(*args, check=True):
-    r = subprocess.run([sys.executable, "-m", "pnlk", *map(str, args)], capture_output=True, text=True)
-    if check and r.returncode != 0:
-        raise AssertionError(f"pnlk {' '.join(map(str, args))} failed ({r.returncode}):\n{r.stderr}")
-    return r
-
-
-def assert_clean_error(r, pattern):
-    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
-    assert "Traceback" not in r.stderr, r.stderr
-    assert pattern in r.stderr, r.stderr
 
 
 @pytest.fixture(scope="module")

@@ -7,8 +7,6 @@ scans (Stanford 3D Scanning Repository).
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -16,21 +14,9 @@ import pytest
 from pnlk.data import bunny_ground_truth, read_ground_truth, write_ground_truth
 from pnlk.geometry import log_se3, registration_errors, rotation_angle_deg
 
+from .helpers import assert_clean_error, pnlk  # noqa: E402
+
 pytestmark = pytest.mark.data
-
-
-def pnlk(*args, check=True):
-    r = subprocess.run([sys.executable, "-m", "pnlk", *map(str, args)], capture_output=True, text=True)
-    if check and r.returncode != 0:
-        raise AssertionError(f"pnlk {' '.join(map(str, args))} failed ({r.returncode}):\n{r.stderr}")
-    return r
-
-
-def assert_clean_error(r, pattern):
-    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
-    assert "Traceback" not in r.stderr, r.stderr
-    assert r.stderr.startswith("pnlk: error: ") and len(r.stderr.strip().splitlines()) == 1, r.stderr
-    assert pattern in r.stderr, r.stderr
 
 
 @pytest.fixture(scope="module")

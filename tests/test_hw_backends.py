@@ -23,6 +23,8 @@ from pnlk import (DeviceError, DeviceTimeout, InputError, WeightsError, backends
 from pnlk.sim.config import get_config  # noqa: E402
 from pnlk.sim.overlay import SimOverlay, sim_allocate  # noqa: E402
 
+from .helpers import pnlk as run_pnlk  # noqa: E402
+
 pytestmark = pytest.mark.sim
 
 SMALL = (3, 8, 16, 32)
@@ -30,13 +32,20 @@ SMALL = (3, 8, 16, 32)
 
 def gone(proc) -> bool:
     """True when the simulator and every process of its group have exited."""
-    if proc.poll() is None:
-        return False
-    try:
-        os.killpg(proc.pid, 0)
-    except ProcessLookupError:
-        return True
-    return False
+    return proc.poll() is not None and group_gone(proc.pid)
+
+
+def group_gone(pgid: int, timeout_s: float = 0.0) -> bool:
+    """True once no process of group ``pgid`` is left (waiting up to ``timeout_s``)."""
+    deadline = time.time() + timeout_s
+    while True:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return True
+        if time.time() >= deadline:
+            return False
+        time.sleep(0.1)
 
 
 @pytest.fixture(scope="module")
@@ -184,15 +193,7 @@ def test_interrupt_leaves_no_simulator(tmp_path, small_weights):
     time.sleep(1.0)
     p.send_signal(signal.SIGINT)
     assert p.wait(timeout=60) == 130
-    deadline = time.time() + 10
-    while time.time() < deadline:
-        try:
-            os.killpg(sim_pid, 0)
-        except ProcessLookupError:
-            break
-        time.sleep(0.1)
-    else:
-        pytest.fail(f"simulator process group {sim_pid} still alive after Ctrl-C")
+    assert group_gone(sim_pid, timeout_s=10), f"simulator group {sim_pid} alive after Ctrl-C"
 
 
 def test_parent_crash_leaves_no_simulator(tmp_path, small_weights):
@@ -210,20 +211,11 @@ def test_parent_crash_leaves_no_simulator(tmp_path, small_weights):
     sim_pid = int(p.stdout.readline().split()[1])
     p.kill()
     p.wait(timeout=10)
-    deadline = time.time() + 10
-    while time.time() < deadline:
-        try:
-            os.kill(sim_pid, 0)
-        except ProcessLookupError:
-            return
-        time.sleep(0.1)
-    pytest.fail(f"simulator {sim_pid} outlived its killed parent")
+    assert group_gone(sim_pid, timeout_s=10), f"simulator {sim_pid} outlived its killed parent"
 
 
-def pnlk(*args):
-    r = subprocess.run([sys.executable, "-m", "pnlk", *map(str, args)], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    return r.stdout
+def pnlk(*args) -> str:
+    return run_pnlk(*args).stdout
 
 
 def test_cli_features_rtl_raw_matches_fixed(tmp_path, small_weights):

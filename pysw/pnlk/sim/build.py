@@ -141,7 +141,7 @@ class Build:
 
 
     def launch(self, test_module: str, run_dir: Path, extra_env: dict | None = None,
-               log_path: Path | None = None) -> "subprocess.Popen":
+               log_path: Path | None = None):
         """Start the simulator on ``test_module`` in the background; returns the process.
 
         The process gets its own session (so it and its children can be killed as a group) and,
