@@ -6,6 +6,7 @@ for every extraction; ``close()`` (or leaving a ``with`` block) stops it.
 
 from __future__ import annotations
 
+import sys
 import time
 
 import numpy as np
@@ -15,12 +16,19 @@ from ..quant import FixedPoint, QuantizedNet
 from .base import Backend
 
 
+def _to_stderr(msg: str) -> None:
+    """Build progress (only printed when a configuration is built for the first time)."""
+    print(msg, file=sys.stderr, flush=True)
+
+
 class RtlBackend(Backend):
     name = "rtl"
     integer = True
 
     def __init__(self, weights=None, bits: int = 32, frac: int | None = None, config=None,
                  timeout_s: float = 600.0, waves: bool = False, log=None, **options):
+        """``config``: a CoreConfig or its name (default: the named one that fits the model, or a
+        balanced one made for it); ``log``: where build progress goes (default stderr)."""
         super().__init__(weights, **options)
         from ..hw.driver import CoreDriver
         from ..sim.config import CoreConfig, config_for, get_config
@@ -38,9 +46,8 @@ class RtlBackend(Backend):
         self.cycles = 0              # core cycles of all extractions so far
         self.last_cycles = 0
         self.sim_wall_s = 0.0
-        quiet = log if log is not None else (lambda *a: None)
         t0 = time.perf_counter()
-        self.sim = SimulatorProcess(self.config, waves=waves, log=quiet)
+        self.sim = SimulatorProcess(self.config, waves=waves, log=log or _to_stderr)
         try:
             self.driver = CoreDriver(SimTransport(self.sim), timeout_s=timeout_s)
             self.driver.check_model(self.weights.widths, self.fmt)

@@ -83,7 +83,9 @@ class Build:
             if self.is_current():
                 return self
             key = self.key()  # of the sources as Verilator is about to read them
-            log(f"[pnlk] building {self.name} (Verilator, top {self.toplevel}) in {self.directory}")
+            build_log = self.directory / "build.log"
+            log(f"[pnlk] building {self.name} with Verilator (once; a full-size core takes about "
+                f"2 min on 2 cores), log: {build_log}")
             t0 = time.perf_counter()
             runner = _verilator_runner()
             args = list(self.build_args)
@@ -94,10 +96,14 @@ class Build:
                     sources=[str(s) for s in self.sources], hdl_toplevel=self.toplevel,
                     build_dir=str(self.directory), parameters=self.parameters,
                     includes=[str(i) for i in self.includes], build_args=args, waves=self.waves,
-                    always=True,
+                    always=True, log_file=str(build_log),
                 )
             except (RuntimeError, SystemExit) as e:
-                raise SimulationError(f"Verilator build of {self.name} failed: {e}") from None
+                tail = "\n".join("    " + line for line in
+                                 build_log.read_text(errors="replace").splitlines()[-25:]) \
+                    if build_log.is_file() else ""
+                raise SimulationError(f"Verilator build of {self.name} failed ({e}); the end of "
+                                      f"{build_log}:\n{tail}") from None
             (self.directory / STAMP).write_text(json.dumps({"key": key, "name": self.name,
                                                             "parameters": self.parameters}))
             log(f"[pnlk] built {self.name} in {time.perf_counter() - t0:.1f} s")

@@ -192,7 +192,9 @@ class SimOverlay:
         if not 8 <= dma_length_width <= 26:
             raise DeviceError(f"c_sg_length_width must be 8..26, got {dma_length_width}")
         self.config = config
-        self.sim = SimulatorProcess(config, log=log or (lambda *a: None))
+        from ..backends.rtl import _to_stderr
+
+        self.sim = SimulatorProcess(config, log=log or _to_stderr)
         vlnv = "pnlk:pnlk:pnlk_core:1.0" if kind == "rtl" else "xilinx.com:hls:pnlk_core:1.0"
         self.ip_dict = {
             core_name: {"type": vlnv, "phys_addr": 0xA000_0000, "addr_range": 0x100,
