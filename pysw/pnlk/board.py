@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import platform
 import sys
 import time
 
@@ -130,13 +131,13 @@ def run(args) -> int:
             print("transform (source -> template):")
             for row in res.transform:
                 print("  " + " ".join(f"{v:11.6f}" for v in row))
-            print(f"iterations {res.iterations} ({'converged' if res.converged else res.reason}), "
+            print(f"iterations {res.iterations}, {'converged' if res.converged else 'stopped: ' + res.reason}; "
                   f"{calls} feature extractions, {cycles:,} core cycles")
             src = "projected from cycles at" if args.sim else "measured, core at"
             print(f"time: {1e3 * total:.2f} ms = feature extraction {1e3 * feat_s:.2f} ms "
                   f"({src} {args.clock_mhz:g} MHz) + rest {1e3 * res.time_other_s:.2f} ms "
                   f"(feature extraction {100 * feat_s / total:.1f}%)")
-            print(f"CPU ({args.cpu_backend}): {1e3 * ref.time_s:.2f} ms (feature extraction "
+            print(f"CPU ({args.cpu_backend}, this {platform.machine()} host): {1e3 * ref.time_s:.2f} ms (feature extraction "
                   f"{1e3 * ref.time_features_s:.2f} ms); speed-up {out['speedup']:.2f}x overall"
                   + (f", {out['speedup_features']:.1f}x on feature extraction" if feat_s else ""))
             if args.sim:
