@@ -106,8 +106,15 @@ class Weights:
         if not (np.isfinite(self.bn_eps) and self.bn_eps > 0):
             raise WeightsError(f"bn_eps must be positive, got {self.bn_eps}")
 
-    def save(self, path: str | os.PathLike) -> Path:
-        """Write the documented ``.npz`` (docs/weights.md)."""
+    def save(self, path: str | os.PathLike, dtype=np.float64, compress: bool = False) -> Path:
+        """Write the documented ``.npz`` (docs/weights.md).
+
+        ``dtype=np.float32`` with ``compress=True`` makes a small file (a model trained in
+        float32 loses nothing); :meth:`load` reads either back as float64.
+        """
+        dtype = np.dtype(dtype)
+        if dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
+            raise WeightsError(f"weights are stored as float64 or float32, not {dtype}")
         arrays: dict[str, np.ndarray] = {
             "format": np.array(FORMAT),
             "widths": np.array(self.widths, dtype=np.int64),
@@ -115,17 +122,17 @@ class Weights:
             "meta": np.array(json.dumps(self.meta, sort_keys=True)),
         }
         for i, p in enumerate(self.layers, start=1):
-            arrays[f"l{i}.weight"] = np.asarray(p.weight, dtype=np.float64)
-            arrays[f"l{i}.bias"] = np.asarray(p.bias, dtype=np.float64)
+            arrays[f"l{i}.weight"] = np.asarray(p.weight, dtype=dtype)
+            arrays[f"l{i}.bias"] = np.asarray(p.bias, dtype=dtype)
             if p.has_bn:
                 for k in _BN_KEYS:
-                    arrays[f"l{i}.{k}"] = np.asarray(getattr(p, k), dtype=np.float64)
+                    arrays[f"l{i}.{k}"] = np.asarray(getattr(p, k), dtype=dtype)
         path = Path(path)
         if path.suffix != ".npz":
             raise WeightsError(f"weights files end in .npz, got {path.name}")
         path.parent.mkdir(parents=True, exist_ok=True)
         with open(path, "wb") as f:
-            np.savez(f, **arrays)
+            (np.savez_compressed if compress else np.savez)(f, **arrays)
         return path
 
     @classmethod
