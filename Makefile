@@ -8,7 +8,7 @@ PNLK     := $(VENV)/bin/pnlk
 STAMP    := $(VENV)/.installed
 PYTEST_ARGS ?=
 
-.PHONY: help venv test test-quick sim lint regmap bench clean
+.PHONY: help venv demo test test-quick sim lint regmap bench clean
 CONFIG   ?= paper-w32
 
 help:
@@ -21,6 +21,14 @@ help:
 	@echo "make bench       print the benchmarks (registration time and extractor calls vs N)"
 
 venv: $(STAMP)
+
+# The main job: the paper's core (built once with Verilator) as a simulated PYNQ overlay,
+# the packaged model uploaded, a perturbed ModelNet40 shape registered on it by the on-board
+# script. DEMO_ARGS are added to `pnlk board`.
+DEMO_CLOUD ?= pysw/pnlk/data/samples/monitor_0001.off
+DEMO_ARGS  ?=
+demo: $(STAMP)
+	$(PNLK) board --sim --template $(DEMO_CLOUD) --num-points 256 --normalize --sweep 30 $(DEMO_ARGS)
 
 # torch==2.13.0 is the CPU build (an unpinned torch pulls a multi-GB CUDA build). hls4ml is
 # installed without dependencies: the HLS C-simulation needs only its ap_types headers.

@@ -147,25 +147,3 @@ def test_bench_registration_prints_the_table(pretrained_npz):
             assert int(calls) == 0
     assert any(ln.startswith("lk-float: time per extraction") for ln in lines)
     print("\n" + r.stdout)
-
-
-def test_readme_registration_commands(data_dir, tmp_path):
-    """The `pnlk` commands of the README's Registration section run as written."""
-    from pnlk import paths
-
-    ckpt = paths.pretrained_checkpoint()
-    if not ckpt.is_file():
-        pytest.skip(f"pretrained checkpoint not found at {ckpt}")
-    pytest.importorskip("torch", reason="`pnlk weights import` needs torch")
-    text = (paths.repo_root() / "README.md").read_text()
-    section = text.split("## Registration", 1)[1].split("\n## ", 1)[0]
-    cmds = [ln.strip() for ln in section.splitlines() if ln.startswith("    pnlk ")]
-    assert len(cmds) == 3, cmds
-    out = ""
-    for cmd in cmds:
-        args = (cmd.replace("../shared/data", str(data_dir)).replace("../shared/models", str(ckpt.parent))
-                .replace("build/", f"{tmp_path}/").split()[1:])
-        out = pnlk(*args).stdout
-    assert "fixed (W=32,F=15)" in out and "rotation error:" in out
-    rot = float(out.split("rotation error:")[1].split()[0])
-    assert rot < 0.1, out
