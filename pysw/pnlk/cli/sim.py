@@ -70,6 +70,11 @@ def run(args) -> int:
     results, figures = run_regression(config, weights=weights, perf_points=args.points,
                                       waves=args.waves, testcase=args.test, rtl_dir=args.hls_rtl)
     print(format_summary(config, results, figures))
+    if args.waves:
+        from ..sim.build import fst_available, sim_dir
+
+        wave = sim_dir() / ("dump.fst" if fst_available() else "dump.vcd")
+        print(f"   waveform: {wave}" if wave.is_file() else "   (no waveform file was written)")
     return 0 if results.ok else 1
 
 

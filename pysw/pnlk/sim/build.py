@@ -47,8 +47,9 @@ class Build:
         for src in sorted(self.sources) + sorted(self._include_files()):
             h.update(str(src).encode())
             h.update(Path(src).read_bytes())
+        waves = ("fst" if fst_available() else "vcd") if self.waves else None
         h.update(json.dumps([self.toplevel, sorted(self.parameters.items()), self.build_args,
-                             self.waves], sort_keys=True).encode())
+                             waves], sort_keys=True).encode())
         return h.hexdigest()[:16]
 
     def _include_files(self) -> list[Path]:
@@ -90,7 +91,10 @@ class Build:
             runner = _verilator_runner()
             args = list(self.build_args)
             if self.waves:
-                args += ["--trace-fst", "--trace-structs"]
+                args += ["--trace-fst" if fst_available() else "--trace", "--trace-structs"]
+                if not fst_available():
+                    log("[pnlk] lz4.h not found (Debian: apt install liblz4-dev), which Verilator's "
+                        "FST writer needs: recording VCD (dump.vcd) instead")
             try:
                 runner.build(
                     sources=[str(s) for s in self.sources], hdl_toplevel=self.toplevel,
@@ -241,6 +245,19 @@ def _verilator_runner(popen: dict | None = None):
             self.process = subprocess.Popen(cmd, cwd=cwd, env=self.env, **popen)
 
     return PnlkVerilator()
+
+
+def fst_available() -> bool:
+    """Whether the C++ compiler finds lz4.h, which Verilator's FST trace writer includes."""
+    import shutil
+    import subprocess
+
+    cxx = os.environ.get("CXX") or shutil.which("c++") or shutil.which("g++")
+    if not cxx:
+        return False
+    r = subprocess.run([cxx, "-E", "-x", "c++", "-"], input="#include <lz4.h>\n",
+                       capture_output=True, text=True)
+    return r.returncode == 0
 
 
 def _die_with_parent() -> None:
