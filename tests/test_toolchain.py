@@ -32,3 +32,20 @@ def test_smoke_testbench_builds_and_runs(tmp_path):
     results.raise_for_failures("smoke")
     assert results.passed == ["multiply_accumulate"]
     assert build.is_current()  # a second run would reuse the build
+
+
+def test_waveforms_on_request(tmp_path):
+    """A waves build records a trace (FST if lz4.h is available, else VCD) where it runs."""
+    from pnlk.sim.build import fst_available
+
+    smoke = repo_root() / "sim" / "smoke"
+    build = Build(name="smoke-waves", toplevel="pnlk_smoke",
+                  sources=[smoke / "public.vlt", smoke / "pnlk_smoke.v"],
+                  parameters={"W": "8"}, build_args=["-Wall"], waves=True, root=tmp_path)
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    build.run("tb_smoke", test_dir=run_dir).raise_for_failures("smoke with waves")
+    wave = run_dir / ("dump.fst" if fst_available() else "dump.vcd")
+    assert wave.is_file() and wave.stat().st_size > 100
+    if wave.suffix == ".vcd":
+        assert "$var" in wave.read_text() and "acc" in wave.read_text()
