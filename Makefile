@@ -8,7 +8,7 @@ PNLK     := $(VENV)/bin/pnlk
 STAMP    := $(VENV)/.installed
 PYTEST_ARGS ?=
 
-.PHONY: help venv demo test test-quick sim lint regmap bench clean
+.PHONY: help venv demo test test-quick sim lint regmap bench train eval clean
 CONFIG   ?= paper-w32
 
 help:
@@ -19,6 +19,8 @@ help:
 	@echo "make lint        verilator --lint-only -Wall on the RTL"
 	@echo "make regmap      regenerate rtl/hls/docs files from pysw/pnlk/hw/regmap.json"
 	@echo "make bench       print the benchmarks (registration time and extractor calls vs N)"
+	@echo "make train       train the default model on the CPU (~45 min) into pysw/pnlk/data/"
+	@echo "make eval        reproduce the paper's figures into docs/figures (~45 min)"
 
 venv: $(STAMP)
 
@@ -65,6 +67,24 @@ regmap: $(STAMP)
 # (float, fixed W=32) and ICP (brute force, kd-tree) for N = 128..4096.
 bench: $(STAMP)
 	$(PNLK) bench registration
+
+# The packaged default model (docs/training.md): both stages on the CPU, about 45 minutes on
+# 2 cores; checkpoints in build/train (continue an interrupted run with TRAIN_ARGS=--resume).
+TRAIN_ARGS ?=
+train: $(STAMP)
+	$(PNLK) train --out build/train --export pysw/pnlk/data/pointnetlk_default.npz $(TRAIN_ARGS)
+	@mkdir -p docs/figures && cp build/train/loss.png docs/figures/training_loss.png
+
+# The paper's figures and the tables of docs/results.md, written to docs/figures: accuracy on the
+# unseen and the seen class half (with the rtl backend on a subset), the word-width sweep and
+# time vs N with the RTL projection. EVAL_ARGS are added to the two accuracy runs.
+EVAL_ARGS ?=
+FIGURES  := docs/figures
+eval: $(STAMP)
+	$(PNLK) eval accuracy --split unseen --rtl --out-dir $(FIGURES) $(EVAL_ARGS)
+	$(PNLK) eval accuracy --split seen --samples 8 --out-dir $(FIGURES) $(EVAL_ARGS)
+	$(PNLK) eval quant --split unseen --samples 6 --out-dir $(FIGURES)
+	$(PNLK) bench time --rtl --out-dir $(FIGURES)
 
 clean:
 	rm -rf build sim_build .pytest_cache

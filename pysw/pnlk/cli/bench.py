@@ -7,7 +7,7 @@ from __future__ import annotations
 import importlib
 
 #: Benchmark modules (``bench_<name>.py``), in the order ``pnlk bench --help`` lists them.
-BENCHMARKS = ["registration"]
+BENCHMARKS = ["registration", "time"]
 
 
 def add_parser(sub) -> None:

@@ -438,7 +438,7 @@ def plot_history(history: dict, path: Path, cfg: TrainConfig | None = None) -> P
         import matplotlib.pyplot as plt
     except ImportError:
         return None
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5))
     for ax, stage, title in zip(axes, STAGES, ("1. classifier pre-training",
                                                 "2. PointNetLK fine-tuning")):
         log = [r for r in history["log"] if r["stage"] == stage and math.isfinite(r["loss"])]
@@ -469,7 +469,8 @@ def plot_history(history: dict, path: Path, cfg: TrainConfig | None = None) -> P
             ax2.set_ylim(0, 1.05)
             h1, l1 = ax.get_legend_handles_labels()
             h2, l2 = ax2.get_legend_handles_labels()
-            ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="center right")
+            ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper center",
+                      bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
         else:
             ax.legend(fontsize=8)
     if cfg is not None:

@@ -1,0 +1,305 @@
+"""``pnlk eval``: the paper's accuracy experiments, as CSV and PNG.
+
+* ``pnlk eval accuracy``: rotation and translation error against theta for PointNetLK on several
+  backends and ICP, on the same pairs (Sec. V-A, Fig. 7), for the seen or the unseen class half.
+* ``pnlk eval quant``: the same against the word width W = 16..32 of the fixed backend (Fig. 11),
+  with the saturation counts of each W.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("eval", help="reproduce the paper's accuracy figures (CSV + PNG)",
+                       description="Evaluation on ModelNet40 pairs (Wu et al., CVPR 2015) made "
+                                   "as in the paper's Sec. V-A. See docs/results.md.")
+    esub = p.add_subparsers(dest="eval_command", metavar="EXPERIMENT")
+    esub.required = True
+
+    a = esub.add_parser("accuracy", help="errors vs theta per method (Fig. 7)",
+                        description="Register every (sample, theta) pair with each method and "
+                                    "write one CSV row per pair and method, a summary and a plot "
+                                    "of median and mean errors against theta.")
+    _common(a)
+    a.add_argument("--methods", default="float,fixed32,fixed20,icp,icp-centered",
+                   help="comma-separated: float, torch, fixed<W> (fixed32, fixed20, ...), icp "
+                        "(kd-tree), icp-brute, icp-centered (kd-tree ICP from the centroid "
+                        "alignment) (default float,fixed32,fixed20,icp,icp-centered)")
+    a.add_argument("--rtl", action="store_true",
+                   help="also run PointNetLK on the rtl backend (W=32, Verilator), on the subset "
+                        "--rtl-pairs x --rtl-angles; fails with a message if it cannot start")
+    a.add_argument("--rtl-pairs", type=int, default=2, metavar="K",
+                   help="rtl: the first K samples (default 2)")
+    a.add_argument("--rtl-angles", default="10,30,50",
+                   help="rtl: these angles, a subset of --angles (default 10,30,50)")
+    a.add_argument("--replot", action="store_true",
+                   help="only redraw the PNG from the CSV and JSON already in --out-dir")
+    a.set_defaults(func=run_accuracy)
+
+    q = esub.add_parser("quant", help="errors vs word width W of the fixed backend (Fig. 11)",
+                        description="Register the pairs with the fixed backend at each W "
+                                    "(F = W/2 - 1) and with float, and count saturations.")
+    _common(q, default_samples=6)
+    q.add_argument("--bits", default="16,20,24,28,32",
+                   help="comma-separated word widths, 16..32 (default 16,20,24,28,32)")
+    q.add_argument("--no-float", action="store_true", help="leave out the float reference")
+    q.set_defaults(func=run_quant)
+
+
+def _common(p: argparse.ArgumentParser, default_samples: int | None = None) -> None:
+    from ..eval.pairs import DEFAULT_ANGLES, SPLITS
+
+    p.add_argument("--weights", metavar="FILE", default=None,
+                   help="weights .npz or a PyTorch checkpoint .pth (default: the packaged model)")
+    p.add_argument("--data", metavar="DIR", default=None,
+                   help="datasets directory holding modelnet40/ (default PNLK_DATA or ../shared/data)")
+    p.add_argument("--split", choices=SPLITS, default="unseen",
+                   help="unseen: the class half the model was NOT trained on (generalisation); "
+                        "seen: its training half (default unseen)")
+    p.add_argument("--train-half", choices=("half1", "half2"), default=None,
+                   help="the model's training half (default: from the weights file, else half1)")
+    p.add_argument("--samples", type=int, default=default_samples, metavar="K",
+                   help="use the first K shapes of the split, meshes first (default "
+                        + ("all" if default_samples is None else str(default_samples)) + ")")
+    p.add_argument("--angles", default=",".join(str(a) for a in DEFAULT_ANGLES),
+                   help="initial rotation angles theta in degrees (default 0..90 by 10, and 45)")
+    p.add_argument("--num-points", type=int, default=1024, metavar="N", help="points per cloud (default 1024)")
+    p.add_argument("--max-iter", type=int, default=20, help="most iterations (default 20)")
+    p.add_argument("--xtol", type=float, default=1e-7, help="stop when ||xi|| < xtol (default 1e-7)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the resampling and the perturbations")
+    p.add_argument("--out-dir", default="build/eval", metavar="DIR",
+                   help="where the CSV, PNG and JSON go (default build/eval)")
+
+
+def _model(arg: str | None):
+    from ..errors import WeightsError
+    from ..model import default_weights_path, load_weights
+    from ..model.checkpoint import import_checkpoint
+
+    if arg is None:
+        if not default_weights_path().is_file():
+            raise WeightsError("no packaged default model is installed; pass --weights FILE "
+                               "(made by `pnlk train` or `pnlk weights import`)")
+        return load_weights(None), "packaged default model"
+    p = Path(arg)
+    return (import_checkpoint(p) if p.suffix in (".pth", ".pt") else load_weights(p)), str(p)
+
+
+def _setup(args):
+    from ..errors import InputError
+    from ..eval import load_samples, make_pairs, parse_angles
+
+    angles = parse_angles(args.angles)
+    if args.num_points < 3:
+        raise InputError(f"--num-points must be at least 3, got {args.num_points}")
+    if args.max_iter < 0:
+        raise InputError(f"--max-iter must be >= 0, got {args.max_iter}")
+    from .. import paths
+
+    mn = (Path(args.data) if args.data else paths.data_dir()) / "modelnet40"
+    if not mn.is_dir():
+        raise InputError(f"ModelNet40 not found: {mn} is not a directory (set --data or PNLK_DATA)")
+    weights, desc = _model(args.weights)
+    half = args.train_half or (weights.meta.get("config") or {}).get("half") or "half1"
+    samples = load_samples(args.split, half, args.data, args.num_points, args.samples, seed=args.seed)
+    pairs = make_pairs(samples, angles, seed=args.seed)
+    model = (f"{desc} ({'-'.join(map(str, weights.widths))}, {weights.meta.get('source', '?')}); "
+             f"trained on ModelNet40 {half}")
+    return weights, model, half, angles, samples, pairs
+
+
+def _describe(args, model, half, samples, angles) -> str:
+    kinds = sorted({s.layout for s in samples})
+    return (f"model: {model}\n"
+            f"split: {args.split} ({'the training half' if args.split == 'seen' else 'the other half'}), "
+            f"{len(samples)} ModelNet40 train-split shapes ({', '.join(kinds)}; Wu et al., CVPR 2015), "
+            f"N = {args.num_points}, unit cube\n"
+            f"perturbation: rotation about a random axis by theta = {', '.join(f'{a:g}' for a in angles)} "
+            f"deg, translation U[0, 0.3)^3; max {args.max_iter} iterations, xtol {args.xtol:g}; "
+            f"seed {args.seed}")
+
+
+def _shapes(samples) -> str:
+    return f"{len(samples)} shape{'' if len(samples) == 1 else 's'}"
+
+
+def _print_table(summary, methods, angles, stat: str = "rot_median", title: str = "") -> None:
+    print(title)
+    w = max(14, max(len(m.key) for m in methods) + 2)
+    print(f"{'theta':>6} " + "".join(f"{m.key:>{w}}" for m in methods))
+    for a in angles:
+        cells = []
+        for m in methods:
+            v = summary.get((m.name, a))
+            cells.append(f"{v[stat]:>{w}.4g}" if v else f"{'-':>{w}}")
+        print(f"{a:6g} " + "".join(cells))
+
+
+def _json_summary(summary) -> list[dict]:
+    return [{"method": k[0], "angle_deg": k[1], **v} for k, v in sorted(summary.items())]
+
+
+def _accuracy_title(split: str, n_samples: int, num_points: int, half: str) -> str:
+    return (f"PointNetLK vs ICP on ModelNet40, {split} classes ({n_samples} "
+            f"shape{'' if n_samples == 1 else 's'}, N = {num_points}); trained on {half}")
+
+
+def _replot_accuracy(args) -> int:
+    from ..errors import InputError
+    from ..eval import summarize
+    from ..eval.plots import plot_errors_vs_angle
+    from ..eval.runner import method_from_name, read_csv
+
+    out = Path(args.out_dir)
+    stem = f"accuracy_{args.split}"
+    rows = read_csv(out / f"{stem}.csv")
+    try:
+        meta = json.loads((out / f"{stem}.json").read_text())
+    except (OSError, ValueError) as e:
+        raise InputError(f"no results to redraw: {out / (stem + '.json')} ({e})") from None
+    methods = [method_from_name(n) for n in dict.fromkeys(r["method"] for r in rows)]
+    title = _accuracy_title(args.split, len(meta["samples"]), meta["num_points"], meta["train_half"])
+    png = plot_errors_vs_angle(summarize(rows), methods, out / f"{stem}.png", title)
+    print(f"redrew {png} from {out / (stem + '.csv')}")
+    return 0
+
+
+def run_accuracy(args) -> int:
+    from ..errors import InputError
+    from ..eval import Runner, compare_transforms, parse_angles, parse_methods, run_all, summarize, write_csv
+    from ..eval.plots import plot_errors_vs_angle
+
+    if args.replot:
+        return _replot_accuracy(args)
+    methods = parse_methods(args.methods)
+    if any(m.backend == "rtl" for m in methods):
+        raise InputError("give the rtl backend with --rtl (it runs on a subset: --rtl-pairs, --rtl-angles)")
+    rtl_angles = parse_angles(args.rtl_angles) if args.rtl else []
+    if args.rtl and args.rtl_pairs < 1:
+        raise InputError(f"--rtl-pairs must be at least 1, got {args.rtl_pairs}")
+    weights, model, half, angles, samples, pairs = _setup(args)
+    if args.rtl:
+        missing = [a for a in rtl_angles if a not in angles]
+        if missing:
+            raise InputError(f"--rtl-angles {missing} are not among --angles")
+    subsets = {}
+    if args.rtl:
+        from ..eval import parse_method
+
+        rtl = parse_method("rtl")
+        methods.append(rtl)
+        keep = {s.name for s in samples[:args.rtl_pairs]}
+        subsets[rtl.name] = lambda p: p.sample.name in keep and p.angle in rtl_angles
+    print(_describe(args, model, half, samples, angles))
+    print(f"methods: {', '.join(m.key for m in methods)}"
+          + (f" (rtl on {min(args.rtl_pairs, len(samples))} sample(s) x {len(rtl_angles)} angle(s))"
+             if args.rtl else ""), flush=True)
+    with Runner(methods, weights, max_iter=args.max_iter, xtol=args.xtol) as runner:
+        runner.open(log=lambda s: print(s, flush=True))
+        rows = run_all(pairs, runner, args.split, subsets, log=lambda s: print(s, flush=True))
+    out = Path(args.out_dir)
+    stem = f"accuracy_{args.split}"
+    csv_path = write_csv(rows, out / f"{stem}.csv")
+    summary = summarize(rows)
+    print()
+    _print_table(summary, methods, angles, "rot_median", "median rotation error [deg]")
+    _print_table(summary, methods, angles, "trans_median", "median translation error [unit cube]")
+    _print_table(summary, methods, angles, "ok_1deg", "share of pairs with rotation error < 1 deg")
+    extra = {}
+    lk = [m for m in methods if m.backend == "float"] or [m for m in methods if m.kind == "lk"]
+    icp = [m for m in methods if m.kind == "icp"]
+    if lk and icp:
+        ahead = [a for a in angles if (lk[0].name, a) in summary and (icp[0].name, a) in summary
+                 and summary[(lk[0].name, a)]["rot_median"] < summary[(icp[0].name, a)]["rot_median"]]
+        print(f"{lk[0].key} has the lower median rotation error than {icp[0].key} at theta = "
+              f"{', '.join(f'{a:g}' for a in ahead) or 'none'}")
+    for a_, b_ in (("pointnetlk-fixed-w32", "pointnetlk-rtl-w32"),
+                   ("pointnetlk-fixed-w32", "pointnetlk-fixed-w20"),
+                   ("pointnetlk-float", "pointnetlk-fixed-w32")):
+        c = compare_transforms(rows, a_, b_)
+        if c:
+            if b_ == "pointnetlk-fixed-w20":
+                c["up_to_50"] = compare_transforms([r for r in rows if r["angle_deg"] <= 50], a_, b_)
+            extra[f"{a_} vs {b_}"] = c
+            print(f"{b_} vs {a_}: {c['identical']}/{c['pairs']} identical transforms, same iterations "
+                  f"{c['iterations_equal']}/{c['pairs']}, max |d rot err| {c['max_d_rot']:.3g} deg, "
+                  f"max |d trans err| {c['max_d_trans']:.3g}")
+    if args.rtl and "pointnetlk-fixed-w32 vs pointnetlk-rtl-w32" not in extra:
+        print("rtl vs fixed32: not compared (add fixed32 to --methods)")
+    title = _accuracy_title(args.split, len(samples), args.num_points, half)
+    png = plot_errors_vs_angle(summary, methods, out / f"{stem}.png", title)
+    (out / f"{stem}.json").write_text(json.dumps(
+        {"model": model, "split": args.split, "train_half": half, "samples": [s.name for s in samples],
+         "angles": angles, "max_iter": args.max_iter, "xtol": args.xtol, "seed": args.seed,
+         "num_points": args.num_points, "summary": _json_summary(summary), "comparisons": extra},
+        indent=1))
+    print(f"wrote {csv_path}, {png} and {out / (stem + '.json')}")
+    return 0
+
+
+def run_quant(args) -> int:
+    from ..errors import InputError
+    from ..eval import Runner, parse_method, run_all, summarize, write_csv
+    from ..eval.plots import plot_errors_vs_bits
+
+    try:
+        bits = sorted({int(b) for b in args.bits.split(",") if b.strip()})
+    except ValueError:
+        raise InputError(f"--bits: expected comma-separated integers, got {args.bits!r}") from None
+    if not bits:
+        raise InputError("--bits: no word width given")
+    methods = [parse_method(f"fixed{b}") for b in bits]
+    if not args.no_float:
+        methods.append(parse_method("float"))
+    weights, model, half, angles, samples, pairs = _setup(args)
+    print(_describe(args, model, half, samples, angles))
+    print(f"word widths: {', '.join(map(str, bits))} (F = W/2 - 1)", flush=True)
+    short = {m.name: (f"W{m.bits}" if m.bits else m.key) for m in methods}
+    with Runner(methods, weights, max_iter=args.max_iter, xtol=args.xtol) as runner:
+        runner.open()
+        rows = run_all(pairs, runner, args.split, log=lambda s: print(s, flush=True), short=short)
+        sat_rows = []
+        for m in methods:
+            if m.bits is None:
+                continue
+            ex = runner.extractors[m.name]
+            st = ex.stats
+            sat_rows.append({"bits": m.bits, "frac": ex.backend.fmt.frac, "extractions": ex.extractions,
+                             "inputs_saturated": st.inputs, "input_values": st.input_count,
+                             "weights_saturated": sum(st.weights), "biases_saturated": sum(st.biases),
+                             "outputs_high": sum(st.outputs_high), "outputs_low": sum(st.outputs_low),
+                             "outputs": sum(st.outputs),
+                             "per_layer_high": "/".join(map(str, st.outputs_high)),
+                             "per_layer_low": "/".join(map(str, st.outputs_low))})
+    out = Path(args.out_dir)
+    stem = f"quant_{args.split}"
+    csv_path = write_csv(rows, out / f"{stem}.csv")
+    sat_cols = list(sat_rows[0]) if sat_rows else []
+    sat_path = write_csv(sat_rows, out / f"{stem}_saturation.csv", columns=sat_cols)
+    summary = summarize(rows)
+    print()
+    _print_table(summary, methods, angles, "rot_median", "median rotation error [deg]")
+    _print_table(summary, methods, angles, "trans_median", "median translation error [unit cube]")
+    print("saturation over all extractions (outputs clipped at the top / bottom of the W-bit "
+          "range, before ReLU; parameters clipped when quantized):")
+    print(f"{'W':>3} {'F':>3} {'extractions':>11} {'inputs':>7} {'weights':>7} {'biases':>6} "
+          f"{'out>max':>9} {'out<min':>9} {'outputs':>12}  per layer out>max")
+    for r in sat_rows:
+        print(f"{r['bits']:3d} {r['frac']:3d} {r['extractions']:11d} {r['inputs_saturated']:7d} "
+              f"{r['weights_saturated']:7d} {r['biases_saturated']:6d} {r['outputs_high']:9d} "
+              f"{r['outputs_low']:9d} {r['outputs']:12d}  {r['per_layer_high']}")
+    title = (f"PointNetLK fixed point vs word width, ModelNet40 {args.split} classes "
+             f"({_shapes(samples)}, N = {args.num_points}); trained on {half}")
+    sel = [a for a in angles if a in (10, 30, 45, 50, 60, 70, 90)] or angles
+    png = plot_errors_vs_bits(summary, bits, sel, None if args.no_float else "pointnetlk-float",
+                              out / f"{stem}.png", title)
+    (out / f"{stem}.json").write_text(json.dumps(
+        {"model": model, "split": args.split, "train_half": half, "samples": [s.name for s in samples],
+         "angles": angles, "bits": bits, "summary": _json_summary(summary), "saturation": sat_rows},
+        indent=1))
+    print(f"wrote {csv_path}, {sat_path}, {png} and {out / (stem + '.json')}")
+    return 0

@@ -1,0 +1,186 @@
+"""The evaluation figures (matplotlib, Agg): errors against theta (the paper's Fig. 7), against
+the word width W (Fig. 11), and time against N with its breakdown (Figs. 9 and 10)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+#: Smallest error drawn on the log axes (exact results would otherwise vanish).
+FLOOR = {"rot": 1e-5, "trans": 1e-7}
+
+
+def _plt():
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise InputError("plots need matplotlib: pip install 'pnlk[eval]'") from None
+    return plt
+
+
+#: One colour and marker per method name, the same in every figure.
+_STYLES = {
+    "pointnetlk-float": ("C0", "o"), "pointnetlk-torch": ("C7", "P"),
+    "pointnetlk-fixed-w32": ("C1", "s"), "pointnetlk-fixed-w20": ("C2", "D"),
+    "pointnetlk-rtl-w32": ("C4", "*"), "icp-kdtree": ("C3", "^"),
+    "icp-kdtree-centered": ("C5", "v"), "icp-brute": ("C6", "<"),
+    "pointnetlk-fixed-w16": ("C9", "X"), "pointnetlk-fixed-w24": ("C8", "p"),
+    "pointnetlk-fixed-w28": ("C6", "h"),
+    "lk-float": ("C0", "o"), "lk-torch": ("C7", "P"), "lk-fixed": ("C1", "s"),
+}
+
+
+def _style(i: int, name: str) -> dict:
+    markers = "osD^vP*X<>"
+    if name.startswith("rtl-projected"):
+        color, marker = "C4", "*"
+    else:
+        color, marker = _STYLES.get(name, (f"C{(i + 8) % 10}", markers[i % len(markers)]))
+    return {"marker": marker, "ms": 9 if marker == "*" else 5, "lw": 1.6,
+            "ls": "--" if name.startswith("icp") else "-", "color": color}
+
+
+def plot_errors_vs_angle(summary: dict, methods: list, path: str | os.PathLike,
+                         title: str) -> Path:
+    """2 x 2: median (top) and mean (bottom) rotation / translation error against theta.
+
+    ``summary``: :func:`pnlk.eval.runner.summarize` by angle; ``methods``: Method objects in
+    legend order.
+    """
+    plt = _plt()
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8), sharex=True)
+    for col, (what, unit) in enumerate((("rot", "rotation error [deg]"),
+                                        ("trans", "translation error [unit-cube units]"))):
+        for row, stat in enumerate(("median", "mean")):
+            ax = axes[row, col]
+            for i, m in enumerate(methods):
+                pts = sorted((a, v[f"{what}_{stat}"], v["n"]) for (name, a), v in summary.items()
+                             if name == m.name)
+                if not pts:
+                    continue
+                x = [p[0] for p in pts]
+                y = [max(p[1], FLOOR[what]) for p in pts]
+                n = min(p[2] for p in pts)
+                ax.plot(x, y, label=f"{m.label} (n={n}/angle)", **_style(i, m.name))
+            ax.set_yscale("log")
+            ax.set_ylabel(f"{stat} {unit}")
+            ax.grid(True, which="both", alpha=0.3)
+            angles = sorted({a for (_, a) in summary})
+            ax.set_xticks(angles, [f"{a:g}" for a in angles], fontsize=8)
+            if row == 1:
+                ax.set_xlabel(r"initial rotation angle $\theta$ [deg]")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=8, loc="lower center", ncol=3, frameon=False)
+    fig.suptitle(f"{title}\n(log axes: errors below {FLOOR['rot']:g} deg / {FLOOR['trans']:g} "
+                 "are drawn at that floor)", fontsize=10)
+    fig.tight_layout(rect=(0, 0.07, 1, 0.97))
+    return _save(fig, path)
+
+
+def plot_errors_vs_bits(summary: dict, bits: list[int], angles: list[float], float_name: str | None,
+                        path: str | os.PathLike, title: str) -> Path:
+    """Top: median errors against theta, one line per W (and float). Bottom: median errors
+    against W, one line per theta."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8))
+    names = [(f"pointnetlk-fixed-w{w}", f"fixed W={w}") for w in bits]
+    if float_name:
+        names.append((float_name, "float (reference)"))
+    for col, (what, unit) in enumerate((("rot", "median rotation error [deg]"),
+                                        ("trans", "median translation error [unit-cube units]"))):
+        ax = axes[0, col]
+        for i, (name, label) in enumerate(names):
+            pts = sorted((a, v[f"{what}_median"]) for (n, a), v in summary.items() if n == name)
+            if pts:
+                st = _style(i, name)
+                if name == float_name:
+                    st.update(color="k", ls=":", marker="")
+                ax.plot([p[0] for p in pts], [max(p[1], FLOOR[what]) for p in pts], label=label, **st)
+        ax.set_xlabel(r"initial rotation angle $\theta$ [deg]")
+        ax.set_ylabel(unit)
+        ax.set_yscale("log")
+        lo, hi = ax.get_ylim()
+        ax.set_ylim(lo, hi * 100)                  # room for the legend above the lines
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8, loc="upper center", ncol=3)
+        ax = axes[1, col]
+        for i, a in enumerate(angles):
+            y = [summary.get((f"pointnetlk-fixed-w{w}", a), {}).get(f"{what}_median") for w in bits]
+            if all(v is None for v in y):
+                continue
+            xs = [w for w, v in zip(bits, y) if v is not None]
+            ax.plot(xs, [max(v, FLOOR[what]) for v in y if v is not None],
+                    label=rf"$\theta$ = {a:g} deg", **_style(i, f"angle-{i}"))
+        ax.set_xlabel("word width W [bits] (F = W/2 - 1 fraction bits)")
+        ax.set_xticks(bits)
+        ax.set_ylabel(unit)
+        ax.set_yscale("log")
+        lo, hi = ax.get_ylim()
+        ax.set_ylim(lo, hi * 100)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, ncol=4, loc="upper center")
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    return _save(fig, path)
+
+
+def plot_time(rows: list[dict], path: str | os.PathLike, title: str, breakdown_n: int) -> Path:
+    """Left: registration time against N (measured lines solid, projections dashed). Right:
+    the breakdown at N = ``breakdown_n``, feature extraction vs the rest (stacked bars)."""
+    plt = _plt()
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 6), gridspec_kw={"width_ratios": [1.25, 1]})
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    for i, m in enumerate(methods):
+        rs = sorted((r for r in rows if r["method"] == m), key=lambda r: r["num_points"])
+        proj = rs[0]["kind"] == "projection"
+        st = _style(i, m)
+        if proj:
+            st.update(ls=":", marker="x")
+        ax.plot([r["num_points"] for r in rs], [r["time_s"] for r in rs],
+                label=rs[0]["label"] + (" [PROJECTION]" if proj else ""), **st)
+    ax.set_xscale("log", base=2)
+    sizes = sorted({r["num_points"] for r in rows})
+    ax.set_xticks(sizes, [str(n) for n in sizes])
+    ax.set_yscale("log")
+    ax.set_xlabel("number of points N")
+    ax.set_ylabel("time per registration [s]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
+    ax.set_title("registration time vs N (Fig. 9)", fontsize=10)
+
+    at = [r for r in rows if r["num_points"] == breakdown_n and r["time_s"] > 0]
+    labels = [r["label"] + ("\n[PROJECTION]" if r["kind"] == "projection" else "") for r in at]
+    feat = np.array([100.0 * r["time_features_s"] / r["time_s"] for r in at])
+    y = np.arange(len(at))[::-1]
+    bx.barh(y, feat, color="C1", label="feature extraction (PointNet)")
+    bx.barh(y, 100.0 - feat, left=feat, color="C0", label="the rest (J solve, updates; ICP: all)")
+    for yi, r, f in zip(y, at, feat):
+        if r["kind"] == "projection":
+            bx.barh(yi, f, fill=False, hatch="//", edgecolor="0.25", lw=0)
+        bx.text(101, yi, f"{r['time_s']:.3g} s\n{f:.0f}% feat.", va="center", fontsize=7)
+    bx.set_yticks(y, labels, fontsize=7)
+    bx.set_xlim(0, 118)
+    bx.set_xticks([0, 25, 50, 75, 100])
+    bx.set_xlabel("share of the registration time [%] (total on the right)")
+    bx.set_title(f"time breakdown at N = {breakdown_n} (Fig. 10)", fontsize=10)
+    bx.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.45, -0.14), ncol=2)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    return _save(fig, path)
+
+
+def _save(fig, path) -> Path:
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,243 @@
+"""pnlk eval accuracy / quant and pnlk bench time: tiny real runs on the shared ModelNet40 data
+with the packaged model, their CSV and PNG, the same pairs for every method, and bad input."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from pnlk.backends.fixed import FixedBackend
+from pnlk.eval import COLUMNS, load_samples, make_pairs, parse_angles
+from pnlk.eval.timing import COLUMNS as TIME_COLUMNS, model_cycles
+from pnlk.geometry import invert, rotation_angle_deg
+
+from .helpers import assert_clean_error, pnlk
+
+pytest.importorskip("matplotlib", reason="the plots need matplotlib")
+
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        rd = csv.DictReader(f)
+        return rd.fieldnames, list(rd)
+
+
+def png_ok(path, min_w=800, min_h=500):
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(path)
+    assert img.shape[0] >= min_h and img.shape[1] >= min_w, img.shape
+    assert float(img[..., :3].std()) > 0.05        # something is drawn
+    return img
+
+
+def test_pairs_follow_the_protocol_and_do_not_depend_on_the_selection(data_dir):
+    samples = load_samples("unseen", "half1", data_dir, num_points=256, max_samples=3)
+    assert [s.layout for s in samples] == ["off", "off", "normal_resampled"]     # meshes first
+    assert all(s.points.shape == (256, 3) for s in samples)
+    ext = np.ptp(samples[0].points, axis=0)
+    assert ext.max() == pytest.approx(1.0)                                     # unit cube
+    pairs = make_pairs(samples, [10, 30, 45])
+    alone = make_pairs(samples[1:2], [30])[0]
+    same = [p for p in pairs if p.sample.name == alone.sample.name and p.angle == 30][0]
+    np.testing.assert_array_equal(same.source, alone.source)
+    for p in pairs:
+        T_tmpl_to_src = invert(p.T_gt)
+        assert rotation_angle_deg(T_tmpl_to_src[:3, :3]) == pytest.approx(p.angle, abs=1e-9)
+        t = T_tmpl_to_src[:3, 3]
+        assert np.all((t >= 0) & (t < 0.3))
+        np.testing.assert_allclose(p.source, p.template @ T_tmpl_to_src[:3, :3].T + t)
+
+
+def test_splits_are_the_two_halves(data_dir):
+    from pnlk.data import class_half
+
+    unseen = load_samples("unseen", "half1", data_dir, num_points=64)
+    seen = load_samples("seen", "half1", data_dir, num_points=64)
+    assert {s.class_name for s in unseen} <= set(class_half(2))
+    assert {s.class_name for s in seen} <= set(class_half(1))
+    assert len(unseen) >= 10 and len(seen) >= 10
+    flipped = load_samples("unseen", "half2", data_dir, num_points=64)
+    assert [s.name for s in flipped] == [s.name for s in seen]
+
+
+def test_eval_accuracy_writes_csv_png_and_summary(tmp_path, data_dir):
+    r = pnlk("eval", "accuracy", "--samples", "2", "--angles", "0,30", "--num-points", "512",
+             "--methods", "float,fixed20,icp,icp-centered", "--out-dir", tmp_path)
+    print(r.stdout)
+    assert "median rotation error [deg]" in r.stdout and "[4/4]" in r.stdout
+    cols, rows = read_csv(tmp_path / "accuracy_unseen.csv")
+    assert tuple(cols) == COLUMNS
+    assert len(rows) == 2 * 2 * 4
+    assert {r["method"] for r in rows} == {"pointnetlk-float", "pointnetlk-fixed-w20",
+                                           "icp-kdtree", "icp-kdtree-centered"}
+    assert {r["angle_deg"] for r in rows} == {"0", "30"}
+    assert {r["split"] for r in rows} == {"unseen"}
+    for row in rows:
+        assert float(row["rot_err_deg"]) >= 0 and float(row["trans_err"]) >= 0
+        assert row["converged"] in ("true", "false") and 0 <= int(row["iterations"]) <= 20
+        assert float(row["time_s"]) > 0
+        if row["method"].startswith("pointnetlk"):
+            assert int(row["extractor_calls"]) == 7 + int(row["iterations"]) + (row["converged"] == "true")
+    # the model registers the unseen shapes at 30 deg in float (the must-show, in small)
+    lk30 = [float(r["rot_err_deg"]) for r in rows if r["method"] == "pointnetlk-float" and r["angle_deg"] == "30"]
+    assert max(lk30) < 1.0, lk30
+    png_ok(tmp_path / "accuracy_unseen.png")
+    js = json.loads((tmp_path / "accuracy_unseen.json").read_text())
+    assert js["split"] == "unseen" and js["train_half"] == "half1" and len(js["summary"]) == 8
+    (tmp_path / "accuracy_unseen.png").unlink()
+    r = pnlk("eval", "accuracy", "--replot", "--out-dir", tmp_path)        # redraw from the CSV
+    assert "redrew" in r.stdout
+    png_ok(tmp_path / "accuracy_unseen.png")
+
+
+def test_eval_accuracy_seen_split(tmp_path, data_dir):
+    r = pnlk("eval", "accuracy", "--split", "seen", "--samples", "1", "--angles", "10",
+             "--num-points", "256", "--methods", "float,icp", "--out-dir", tmp_path)
+    assert "split: seen (the training half)" in r.stdout
+    _, rows = read_csv(tmp_path / "accuracy_seen.csv")
+    assert len(rows) == 2 and rows[0]["class"] == "airplane"
+
+
+def test_eval_quant_writes_errors_and_saturation(tmp_path, data_dir):
+    r = pnlk("eval", "quant", "--samples", "1", "--angles", "10,50", "--bits", "16,32",
+             "--num-points", "512", "--out-dir", tmp_path)
+    print(r.stdout)
+    assert "saturation over all extractions" in r.stdout
+    cols, rows = read_csv(tmp_path / "quant_unseen.csv")
+    assert tuple(cols) == COLUMNS and len(rows) == 1 * 2 * 3
+    assert {r["method"] for r in rows} == {"pointnetlk-fixed-w16", "pointnetlk-fixed-w32",
+                                           "pointnetlk-float"}
+    scols, sat = read_csv(tmp_path / "quant_unseen_saturation.csv")
+    assert [int(s["bits"]) for s in sat] == [16, 32] and [int(s["frac"]) for s in sat] == [7, 15]
+    for s, bits in zip(sat, (16, 32)):
+        calls = sum(int(r["extractor_calls"]) for r in rows if r["method"] == f"pointnetlk-fixed-w{bits}")
+        assert int(s["extractions"]) == calls
+        assert int(s["outputs"]) == calls * 512 * (64 + 64 + 64 + 128 + 1024)
+        assert int(s["input_values"]) == calls * 512 * 3
+    png_ok(tmp_path / "quant_unseen.png")
+
+
+class StandInRtl(FixedBackend):
+    """A bit-exact stand-in for the rtl backend (the fixed model with a cycle counter), so the
+    rtl rows' plumbing is tested without a simulator; test_eval_rtl_backend runs the real one."""
+
+    name = "rtl"
+
+    def __init__(self, weights=None, bits=32, frac=None, **config):
+        super().__init__(weights, bits=bits, frac=frac)
+        self.cycles = 0
+
+    def _features_raw(self, points):
+        self.cycles += 1000 + len(points)
+        return super()._features_raw(points)
+
+
+def test_eval_rtl_rows_on_their_subset(tmp_path, data_dir, monkeypatch, capsys):
+    from pnlk import backends
+    from pnlk.cli import main
+
+    monkeypatch.setitem(backends._REGISTRY, "rtl", f"{__name__}:StandInRtl")
+    rc = main(["eval", "accuracy", "--samples", "2", "--angles", "10,30", "--num-points", "128",
+               "--methods", "fixed32", "--rtl", "--rtl-pairs", "1", "--rtl-angles", "30",
+               "--max-iter", "5", "--out-dir", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert rc == 0
+    _, rows = read_csv(tmp_path / "accuracy_unseen.csv")
+    rtl = [r for r in rows if r["method"] == "pointnetlk-rtl-w32"]
+    assert len(rtl) == 1 and rtl[0]["angle_deg"] == "30" and rtl[0]["sample"] == rows[0]["sample"]
+    assert int(rtl[0]["core_cycles"]) == int(rtl[0]["extractor_calls"]) * (1000 + 128)
+    assert "pointnetlk-rtl-w32 vs pointnetlk-fixed-w32: 1/1 identical transforms" in out
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+def test_eval_rtl_backend(tmp_path, data_dir):
+    """The real rtl backend (Verilator) on one small pair gives the fixed W=32 transform."""
+    pytest.importorskip("cocotb", reason="the rtl backend needs cocotb")
+    r = pnlk("eval", "accuracy", "--samples", "1", "--angles", "30", "--num-points", "64",
+             "--methods", "fixed32", "--rtl", "--rtl-pairs", "1", "--rtl-angles", "30",
+             "--out-dir", tmp_path, check=False)
+    if r.returncode == 2 and "rtl backend is unavailable" in r.stderr:
+        pytest.skip(r.stderr.strip())
+    assert r.returncode == 0, r.stderr
+    assert "pointnetlk-rtl-w32 vs pointnetlk-fixed-w32: 1/1 identical transforms" in r.stdout
+    _, rows = read_csv(tmp_path / "accuracy_unseen.csv")
+    rtl = [x for x in rows if x["method"] == "pointnetlk-rtl-w32"][0]
+    from pnlk.sim.config import get_config
+
+    per = int(rtl["core_cycles"]) / int(rtl["extractor_calls"])
+    assert per == pytest.approx(model_cycles(get_config("paper-w32"), 64), rel=0.02)
+
+
+def test_bench_time_measures_and_projects(tmp_path, data_dir):
+    r = pnlk("bench", "time", "--sizes", "64,128", "--repeat", "1", "--breakdown-n", "128",
+             "--out-dir", tmp_path)
+    print(r.stdout)
+    assert "PROJECTION (not measured on a board)" in r.stdout
+    cols, rows = read_csv(tmp_path / "bench_time.csv")
+    assert tuple(cols) == TIME_COLUMNS
+    measured = [x for x in rows if x["kind"] == "measured"]
+    proj = [x for x in rows if x["kind"] == "projection"]
+    assert {x["method"] for x in measured} == {"lk-float", "lk-torch", "lk-fixed", "icp-brute", "icp-kdtree"}
+    assert len(measured) == 10 and len(proj) == 2
+    for p in proj:
+        assert "PROJECTION" in p["note"] and p["method"] == "rtl-projected-100MHz"
+        n = int(p["num_points"])
+        fixed = [x for x in measured if x["method"] == "lk-fixed" and int(x["num_points"]) == n][0]
+        assert p["extractor_calls"] == fixed["extractor_calls"]
+        assert int(p["cycles_per_extraction"]) == n * 512 + 1728 + 1024
+        assert float(p["time_features_s"]) == pytest.approx(
+            int(p["extractor_calls"]) * int(p["cycles_per_extraction"]) / 100e6, rel=1e-5)
+    for x in measured:
+        assert float(x["time_s"]) == pytest.approx(float(x["time_features_s"]) + float(x["time_other_s"]), rel=1e-4)
+    png_ok(tmp_path / "bench_time.png")
+
+
+def test_cycle_model_of_the_paper_core():
+    """fill + N x interval + K: the paper-w32 core's 512-cycle interval at N = 1024."""
+    from pnlk.sim.config import get_config
+
+    cfg = get_config("paper-w32")
+    assert cfg.ideal_interval == 512
+    assert model_cycles(cfg, 1024) == 1024 * 512 + (192 + 4 * 512 - 512) + 1024
+
+
+@pytest.mark.parametrize("args, message", [
+    (["eval", "accuracy", "--methods", "float,sift"], "unknown method 'sift'"),
+    (["eval", "accuracy", "--methods", "fixed12"], "W must be in 16..32"),
+    (["eval", "accuracy", "--methods", "rtl"], "give the rtl backend with --rtl"),
+    (["eval", "accuracy", "--angles", "10,abc"], "expected comma-separated numbers"),
+    (["eval", "accuracy", "--angles", "10,200"], "angles must be in [0, 180]"),
+    (["eval", "accuracy", "--angles", "10,10"], "repeated values"),
+    (["eval", "accuracy", "--angles", "10", "--rtl", "--rtl-angles", "30"], "are not among --angles"),
+    (["eval", "quant", "--bits", "12,32"], "method 'fixed12': W must be in 16..32"),
+    (["eval", "quant", "--bits", "x"], "expected comma-separated integers"),
+    (["eval", "accuracy", "--samples", "0"], "at least 1"),
+    (["bench", "time", "--sizes", "64", "--breakdown-n", "1024"], "not among --sizes"),
+    (["bench", "time", "--clock-mhz", "0"], "--clock-mhz must be a positive number"),
+    (["bench", "time", "--methods", "lk-gpu"], "unknown ['lk-gpu']"),
+])
+def test_bad_input(args, message, data_dir):
+    assert_clean_error(pnlk(*args, check=False), message)
+
+
+def test_replot_without_results(tmp_path):
+    assert_clean_error(pnlk("eval", "accuracy", "--replot", "--out-dir", tmp_path, check=False),
+                       "no results to redraw")
+
+
+def test_missing_data_dir(tmp_path):
+    r = pnlk("eval", "accuracy", "--data", tmp_path / "nowhere", "--samples", "1", check=False)
+    assert_clean_error(r, "ModelNet40 not found")
+    r = pnlk("eval", "quant", "--data", tmp_path / "nowhere", check=False)
+    assert_clean_error(r, "ModelNet40 not found")
+
+
+def test_parse_angles_default_includes_45():
+    from pnlk.eval import DEFAULT_ANGLES
+
+    assert parse_angles(",".join(map(str, DEFAULT_ANGLES))) == [0, 10, 20, 30, 40, 45, 50, 60, 70, 80, 90]
