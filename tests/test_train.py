@@ -146,6 +146,12 @@ def test_tiny_training_with_resume(tmp_path, data_dir, pnlk_here):
         np.testing.assert_allclose(pa.weight, pb.weight, rtol=0, atol=1e-6)
         np.testing.assert_allclose(pa.bn_var, pb.bn_var, rtol=1e-6, atol=1e-7)
 
+    # the checkpoint is a plain state dict for `pnlk weights import` (weights_only loading)
+    pnlk_here("weights", "import", straight / "checkpoint.pt", "-o", tmp_path / "imported.npz")
+    c = load_weights(tmp_path / "imported.npz")
+    for pa, pb in zip(c.layers, b.layers):
+        np.testing.assert_array_equal(pa.weight, pb.weight)
+
     # more epochs on a finished run continue it
     r = pnlk_here("train", "--out", straight, "--resume", *tiny(lk_epochs=3))
     assert "lk epoch 3/3 done" in r.stdout

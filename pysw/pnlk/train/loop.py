@@ -147,7 +147,7 @@ def hardware() -> dict:
     except OSError:
         pass
     return {"cpu": cpu, "cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads(),
-            "torch": torch.__version__, "python": platform.python_version(),
+            "torch": str(torch.__version__), "python": platform.python_version(),
             "platform": platform.platform()}
 
 
