@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
-import numpy as np
-import pytest
+import os
 
-from pnlk import paths
+# as pnlk does on import, before numpy loads OpenBLAS: small products are faster single-threaded
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from pnlk import paths  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -109,3 +109,11 @@ def test_unknown_checkpoint_layout_cli(tmp_path):
     torch.save({"encoder.conv1.weight": torch.zeros(4, 3, 1)}, ckpt)
     assert_clean_error(pnlk("weights", "import", ckpt, "-o", tmp_path / "m.npz", check=False),
                        "unknown checkpoint layout")
+
+
+def test_corrupted_checkpoint_cli(tmp_path):
+    pytest.importorskip("torch")
+    ckpt = tmp_path / "garbage.pth"
+    ckpt.write_bytes(b"not a checkpoint at all")
+    assert_clean_error(pnlk("weights", "import", ckpt, "-o", tmp_path / "m.npz", check=False),
+                       "not a readable PyTorch checkpoint")

@@ -9,7 +9,7 @@ A value is a signed W-bit two's-complement integer q, read as q / 2**F.
 
 The RTL and HLS cores must return exactly these integers. The sums are computed exactly with
 float64 BLAS matrix products over 16-bit limbs (every partial sum stays below 2**53), so the model
-is both exact and fast.
+is both exact and fast; narrow words (where every sum stays below 2**53) need only one product.
 """
 
 from __future__ import annotations
@@ -201,8 +201,13 @@ class QuantizedNet:
             self.biases.append(bq)
             self.weight_sat.append(ws)
             self.bias_sat.append(bs)
-        self._limbs = [_split(w) for w in self.weights]
         self._bias_shift = [b << fmt.frac for b in self.biases]
+        # A layer whose worst-case sum |sum_j w x| + |b << F| stays below 2**53 is exact with one
+        # float64 product (W <= 20 on these widths); wider ones use the four-limb products.
+        self._direct = [w.shape[1] * (1 << (2 * fmt.bits - 2)) + (1 << (fmt.bits - 1 + fmt.frac))
+                        < (1 << 53) for w in self.weights]
+        self._operands = [w.T.astype(np.float64) if direct else _split(w)
+                          for w, direct in zip(self.weights, self._direct)]
 
     @property
     def num_layers(self) -> int:
@@ -217,7 +222,11 @@ class QuantizedNet:
 
     def layer(self, l: int, x: np.ndarray) -> tuple[np.ndarray, int, int]:
         """Run layer l (0-based) on integer inputs x (N, D_l); returns (y, n_high, n_low)."""
-        y = _exact_matmul_floor(x, self._limbs[l], self._bias_shift[l], self.fmt.frac)
+        if self._direct[l]:
+            acc = (x.astype(np.float64) @ self._operands[l]).astype(np.int64) + self._bias_shift[l]
+            y = acc >> self.fmt.frac
+        else:
+            y = _exact_matmul_floor(x, self._operands[l], self._bias_shift[l], self.fmt.frac)
         n_high = int(np.count_nonzero(y > self.fmt.qmax))
         n_low = int(np.count_nonzero(y < self.fmt.qmin))
         # saturate then ReLU: the lower clip is to 0 directly.

@@ -92,7 +92,9 @@ def import_checkpoint(path: str | os.PathLike) -> Weights:
     try:
         obj = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:
-        raise WeightsError(f"{path}: not a readable PyTorch checkpoint ({type(e).__name__}: {e})") from None
+        first = str(e).strip().splitlines()[0] if str(e).strip() else ""
+        raise WeightsError(f"{path}: not a readable PyTorch checkpoint ({type(e).__name__}: "
+                           f"{first})") from None
     if isinstance(obj, dict):
         for wrapper in ("state_dict", "model_state_dict", "model"):
             if wrapper in obj and isinstance(obj[wrapper], dict):
