@@ -71,10 +71,31 @@ def _cloud(arg: str | None):
     return synthetic_shape("union", 8192, seed=0), "synthetic union shape (datasets not found)"
 
 
+def make_extractors(methods, weights, bits: int) -> dict:
+    """One backend per PointNetLK method ``lk-<backend>`` (float, torch, fixed at ``bits``)."""
+    from .. import backends
+
+    return {m: backends.create(m[3:], weights, **({"bits": bits} if m == "lk-fixed" else {}))
+            for m in methods if m.startswith("lk-")}
+
+
+def warm_up(methods, extractors: dict, cloud, seed: int) -> None:
+    """One tiny run of each method, so imports (scipy's kd-tree) and BLAS start-up stay out of
+    the measurements."""
+    from ..data import resample
+    from ..registration import PointNetLK, icp
+
+    warm = resample(cloud, 64, seed=seed)
+    for m in methods:
+        if m.startswith("lk-"):
+            PointNetLK(extractors[m], max_iter=1).register(warm, warm)
+        else:
+            icp(warm, warm, nn=m.split("-")[1], max_iter=1)
+
+
 def run(args) -> int:
     import numpy as np
 
-    from .. import backends
     from ..data import resample
     from ..errors import InputError
     from ..geometry import perturb, registration_errors
@@ -98,18 +119,8 @@ def run(args) -> int:
     model_desc = "-"
     if any(m.startswith("lk-") for m in methods):
         weights, model_desc = _model(args.weights)
-        if "lk-float" in methods:
-            extractors["lk-float"] = backends.create("float", weights)
-        if "lk-fixed" in methods:
-            extractors["lk-fixed"] = backends.create("fixed", weights, bits=args.bits)
-
-    # Warm up (imports such as scipy's kd-tree, BLAS start-up) outside the measurements.
-    warm = resample(cloud, 64, seed=args.seed)
-    for m in methods:
-        if m.startswith("lk-"):
-            PointNetLK(extractors[m], max_iter=1).register(warm, warm)
-        else:
-            icp(warm, warm, nn=m.split("-")[1], max_iter=1)
+        extractors = make_extractors(methods, weights, args.bits)
+    warm_up(methods, extractors, cloud, args.seed)
 
     print(f"cloud: {cloud_desc}, {cloud.shape[0]} points, unit cube; perturbation "
           f"{args.angle:g} deg, translation U[0, 0.3), seed {args.seed}")

@@ -76,7 +76,7 @@ def run(args) -> int:
     from ..hw.protocol import weight_word_count
     from ..registration import PointNetLK, icp
     from ..sim.config import config_for, get_config
-    from .bench_registration import _cloud, _model
+    from .bench_registration import _cloud, _model, make_extractors, warm_up
 
     sizes = _ints(args.sizes, "--sizes")
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
@@ -98,19 +98,8 @@ def run(args) -> int:
         raise InputError(f"core configuration {core.name} ({'-'.join(map(str, core.widths))}, "
                          f"W={core.bits}) does not fit the model {'-'.join(map(str, weights.widths))} "
                          f"at W={args.bits}")
-    extractors = {}
-    if "lk-float" in methods:
-        extractors["lk-float"] = backends.create("float", weights)
-    if "lk-torch" in methods:
-        extractors["lk-torch"] = backends.create("torch", weights)
-    if "lk-fixed" in methods:
-        extractors["lk-fixed"] = backends.create("fixed", weights, bits=args.bits)
-    warm = resample(cloud, 64, seed=args.seed)
-    for m in methods:
-        if m.startswith("lk-"):
-            PointNetLK(extractors[m], max_iter=1).register(warm, warm)
-        else:
-            icp(warm, warm, nn=m.split("-")[1], max_iter=1)
+    extractors = make_extractors(methods, weights, args.bits)
+    warm_up(methods, extractors, cloud, args.seed)
 
     print(f"cloud: {cloud_desc}, {cloud.shape[0]} points, unit cube; perturbation {args.angle:g} deg, "
           f"translation U[0, 0.3), seed {args.seed}")
