@@ -7,37 +7,27 @@ transport code then drives the RTL simulation.
 
 from __future__ import annotations
 
-import time
-
-import numpy as np
-
 from ..errors import DeviceError, InputError
-from ..quant import FixedPoint, QuantizedNet
-from .base import Backend
+from .device import DeviceBackend
 
 
-class PynqBackend(Backend):
+class PynqBackend(DeviceBackend):
     name = "pynq"
-    integer = True
 
     def __init__(self, weights=None, bits: int = 32, frac: int | None = None, overlay=None,
                  sim: bool = False, config=None, core: str | None = None, dma: str | None = None,
                  timeout_s: float = 60.0, dma_length_width: int = 26, **options):
         super().__init__(weights, **options)
-        from ..hw.driver import CoreDriver
         from ..hw.pynq_transport import PynqTransport
 
-        self.fmt = FixedPoint(bits, frac)
-        self.qnet = QuantizedNet(self.weights.fold(), self.fmt)
+        self._prepare(bits, frac)
         self._own_overlay = None
         self.transport = None
-        t0 = time.perf_counter()
         if sim:
-            from ..sim.config import config_for, get_config
+            from ..sim.config import resolve_config
             from ..sim.overlay import SimOverlay, sim_allocate
 
-            cfg = get_config(config) if isinstance(config, str) else (
-                config or config_for(self.weights.widths, self.fmt.bits, self.fmt.frac))
+            cfg = resolve_config(config, self.weights.widths, self.fmt)
             overlay = self._own_overlay = SimOverlay(cfg, dma_length_width=dma_length_width)
             allocate = sim_allocate
             timeout_s = max(timeout_s, 600.0)  # simulated time runs ~1000x slower than the board
@@ -50,24 +40,14 @@ class PynqBackend(Backend):
         self.overlay = overlay
         try:
             self.transport = PynqTransport(overlay, allocate=allocate, core=core, dma=dma)
-            self.driver = CoreDriver(self.transport, timeout_s=timeout_s)
-            self.driver.check_model(self.weights.widths, self.fmt)
-            self.driver.load_weights(self.qnet)
         except BaseException:
             self.close()
             raise
-        self.startup_s = time.perf_counter() - t0
-        self.cycles = 0
-        self.last_cycles = 0
+        self._attach(self.transport, timeout_s)
 
-    def _features_raw(self, points) -> np.ndarray:
-        if self.transport is None:
-            raise InputError("the pynq backend is closed")
-        pq, _ = self.qnet.quantize_points(points)
-        phi = self.driver.extract(pq)
-        self.last_cycles = self.driver.last_cycles
-        self.cycles += self.last_cycles
-        return phi
+    @property
+    def connected(self) -> bool:
+        return self.transport is not None
 
     def describe(self) -> str:
         where = getattr(self.overlay, "bitfile_name", "overlay")

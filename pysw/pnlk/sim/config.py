@@ -165,6 +165,15 @@ def config_for(widths, bits: int = 32, frac: int | None = None) -> CoreConfig:
     return CoreConfig(name, widths, par, fmt.bits, fmt.frac, description="balanced for this model")
 
 
+def resolve_config(config, widths, fmt: FixedPoint) -> CoreConfig:
+    """A CoreConfig from ``config`` (a CoreConfig, a name, or None: the one that fits the model)."""
+    if config is None:
+        return config_for(widths, fmt.bits, fmt.frac)
+    if isinstance(config, CoreConfig):
+        return config
+    return get_config(str(config))
+
+
 def balanced_parallelism(widths, target: int | None = None) -> tuple[int, ...]:
     """Per-layer B_l so that every stage takes about ``target`` cycles (default: 512, or less).
 

@@ -1,0 +1,59 @@
+"""What the ``rtl`` and ``pynq`` backends share: a pnlk core driven by :class:`CoreDriver`."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..errors import InputError
+from ..quant import FixedPoint, QuantizedNet
+from .base import Backend
+
+
+class DeviceBackend(Backend):
+    """Quantizes the model for the core's format, uploads it once, then extracts on the core.
+
+    ``cycles`` counts the core cycles of all extractions, ``last_cycles`` those of the last one
+    (the core's own CYCLES counter); ``device_wall_s`` the wall time spent waiting for the core.
+    """
+
+    integer = True
+
+    def _prepare(self, bits: int, frac: int | None) -> None:
+        self.fmt = FixedPoint(bits, frac)
+        self.qnet = QuantizedNet(self.weights.fold(), self.fmt)
+        self.driver = None
+        self.cycles = 0
+        self.last_cycles = 0
+        self.device_wall_s = 0.0
+        self._t0 = time.perf_counter()
+
+    def _attach(self, transport, timeout_s: float) -> None:
+        """Open the core, check that the model fits it, upload the weights (closes on failure)."""
+        from ..hw.driver import CoreDriver
+
+        try:
+            self.driver = CoreDriver(transport, timeout_s=timeout_s)
+            self.driver.check_model(self.weights.widths, self.fmt)
+            self.driver.load_weights(self.qnet)
+        except BaseException:
+            self.close()
+            raise
+        self.startup_s = time.perf_counter() - self._t0
+        self.upload_cycles = self.driver.last_cycles
+
+    @property
+    def connected(self) -> bool:
+        raise NotImplementedError
+
+    def _features_raw(self, points) -> np.ndarray:
+        if not self.connected:
+            raise InputError(f"the {self.name} backend is closed")
+        pq, _ = self.qnet.quantize_points(points)
+        t0 = time.perf_counter()
+        phi = self.driver.extract(pq)
+        self.device_wall_s += time.perf_counter() - t0
+        self.last_cycles = self.driver.last_cycles
+        self.cycles += self.last_cycles
+        return phi
