@@ -10,7 +10,6 @@ register value.
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import hashlib
 import importlib.util
 import json
@@ -24,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..buildcache import is_current, locked, write_stamp
 from ..errors import InputError, PnlkError
 from ..hw import protocol
 from ..hw.regmap import regmap
@@ -262,13 +262,7 @@ class CsimBuild:
         return h.hexdigest()[:16]
 
     def is_current(self) -> bool:
-        stamp = self.directory / STAMP
-        if not (stamp.is_file() and self.executable.is_file()):
-            return False
-        try:
-            return json.loads(stamp.read_text()).get("key") == self.key()
-        except (OSError, ValueError):
-            return False
+        return is_current(self.directory / STAMP, self.executable, self.key())
 
     @property
     def compile_log(self) -> str:
@@ -279,7 +273,7 @@ class CsimBuild:
     def ensure(self, log=print) -> "CsimBuild":
         """Compile unless an up-to-date build exists; serialised across processes by a lock."""
         self.directory.mkdir(parents=True, exist_ok=True)
-        with _locked(self.directory / ".lock"):
+        with locked(self.directory / ".lock"):
             if self.is_current():
                 return self
             key = self.key()
@@ -294,8 +288,8 @@ class CsimBuild:
                 raise HlsBuildError(f"g++ build of the HLS core ({self.config.name}) failed:\n{tail}")
             tmp.replace(self.executable)
             seconds = time.perf_counter() - t0
-            (self.directory / STAMP).write_text(json.dumps(
-                {"key": key, "name": self.config.name, "command": cmd, "seconds": round(seconds, 2)}))
+            write_stamp(self.directory / STAMP, key, name=self.config.name, command=cmd,
+                        seconds=round(seconds, 2))
             log(f"[pnlk] compiled {self.config.name} in {seconds:.1f} s")
         return self
 
@@ -362,13 +356,3 @@ def _parse_results(workdir: Path, count: int) -> list[OpResult]:
         results.append(OpResult(reply=reply, reply_last=last, keep_ok=kv["keep_ok"] == "1",
                                 consumed=int(kv["consumed"]), left=int(kv["left"]), regs=regs))
     return results
-
-
-@contextlib.contextmanager
-def _locked(path: Path):
-    with open(path, "w") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)

@@ -7,7 +7,6 @@ reused without calling Verilator again (cocotb's runner would re-run it every ti
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import hashlib
 import json
 import os
@@ -17,6 +16,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..buildcache import is_current, locked, write_stamp
 from ..errors import PnlkError
 from ..paths import build_dir as default_build_root
 from ..paths import repo_root
@@ -68,19 +68,13 @@ class Build:
         return self.directory / self.toplevel
 
     def is_current(self) -> bool:
-        stamp = self.directory / STAMP
-        if not (stamp.is_file() and self.executable.is_file()):
-            return False
-        try:
-            return json.loads(stamp.read_text()).get("key") == self.key()
-        except (OSError, ValueError):
-            return False
+        return is_current(self.directory / STAMP, self.executable, self.key())
 
     def ensure(self, log=print) -> "Build":
         """Build unless an up-to-date build exists. Serialised across processes by a lock file."""
         setup()
         self.directory.mkdir(parents=True, exist_ok=True)
-        with _locked(self.directory / ".lock"):
+        with locked(self.directory / ".lock"):
             if self.is_current():
                 return self
             key = self.key()  # of the sources as Verilator is about to read them
@@ -108,8 +102,7 @@ class Build:
                     if build_log.is_file() else ""
                 raise SimulationError(f"Verilator build of {self.name} failed ({e}); the end of "
                                       f"{build_log}:\n{tail}") from None
-            (self.directory / STAMP).write_text(json.dumps({"key": key, "name": self.name,
-                                                            "parameters": self.parameters}))
+            write_stamp(self.directory / STAMP, key, name=self.name, parameters=self.parameters)
             log(f"[pnlk] built {self.name} in {time.perf_counter() - t0:.1f} s")
         return self
 
@@ -269,16 +262,6 @@ def _die_with_parent() -> None:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
-
-
-@contextlib.contextmanager
-def _locked(path: Path):
-    with open(path, "w") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def sim_dir() -> Path:
