@@ -251,7 +251,19 @@ class QuantizedNet:
         self, points_q: np.ndarray, stats: SaturationStats | None = None
     ) -> np.ndarray:
         """Global feature (K,) int64 of integer points (N, 3): the max over points, from 0."""
+        return self.forward_int_argmax(points_q, stats)[0]
+
+    def forward_int_argmax(
+        self, points_q: np.ndarray, stats: SaturationStats | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Global feature (K,) int64 and its arg-max (K,) int64, the cores' index reply.
+
+        The tie rule is the cores': the index is the first point whose output reaches the
+        maximum (a later equal value does not replace it), and 0 for a feature that is 0 at
+        every point. It does not depend on W.
+        """
         phi = np.zeros(self.feature_dim, dtype=np.int64)
+        idx = np.zeros(self.feature_dim, dtype=np.int64)
         if stats is not None:
             stats.weights = list(self.weight_sat)
             stats.biases = list(self.bias_sat)
@@ -266,8 +278,12 @@ class QuantizedNet:
                     stats.outputs_high[l] += n_high
                     stats.outputs_low[l] += n_low
                     stats.outputs[l] += x.size
-            np.maximum(phi, x.max(axis=0), out=phi)
-        return phi
+            arg = x.argmax(axis=0)                     # first index of each chunk's max
+            top = x[arg, np.arange(x.shape[1])]
+            won = top > phi                            # strictly: earlier points keep ties
+            phi[won] = top[won]
+            idx[won] = arg[won] + start
+        return phi, idx
 
     def features(
         self, points: np.ndarray, stats: SaturationStats | None = None
@@ -278,6 +294,16 @@ class QuantizedNet:
             stats.inputs = n_sat
             stats.input_count = pq.size
         return self.forward_int(pq, stats)
+
+    def features_argmax(
+        self, points: np.ndarray, stats: SaturationStats | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Quantize real points (N, 3); the integer feature (K,) and its arg-max (K,), int64."""
+        pq, n_sat = self.quantize_points(points)
+        if stats is not None:
+            stats.inputs = n_sat
+            stats.input_count = pq.size
+        return self.forward_int_argmax(pq, stats)
 
 
 def float_error_tolerance(folded, fmt: FixedPoint, points: np.ndarray,

@@ -28,5 +28,11 @@ class FixedBackend(Backend):
         self.total_stats.add(stats)
         return phi
 
+    def _features_raw_argmax(self, points):
+        stats = SaturationStats()
+        phi, idx = self.qnet.features_argmax(points, stats)
+        self.last_stats = stats
+        return phi, idx
+
     def describe(self) -> str:
         return f"fixed ({self.fmt})"

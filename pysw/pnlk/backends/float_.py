@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ..model import forward_folded
+from ..registration.jacobian import argmax_features
 from .base import Backend
 
 
@@ -11,7 +12,10 @@ class FloatBackend(Backend):
 
     def __init__(self, weights=None, **config):
         super().__init__(weights, **config)
-        self.folded = self.weights.fold()
+        self.folded  # fold once, now
 
     def _features(self, points):
         return forward_folded(self.folded, points)
+
+    def _features_argmax(self, points):
+        return argmax_features(self.folded, points)

@@ -1,0 +1,82 @@
+"""The analytic PointNetLK Jacobian from one extraction: the max-pool's arg-max and three
+forward-mode passes of the float network over the selected points. numpy only.
+
+The global feature is phi_k(P) = max_n psi_k(p_n), psi the shared MLP (FC -> ReLU per layer,
+BatchNorm folded). Away from ties, phi_k moves only with its selected point n*(k), so
+
+    d phi_k / d p = d psi_k / d p  at p = p_{n*(k)}.
+
+PointNetLK perturbs the template by exp(-x) (docs/registration.md), and at x = 0
+
+    d (exp(-x) p) / d omega = hat(p)    (exp(-x) p ~ p - omega x p - v = p + hat(p) omega - v)
+    d (exp(-x) p) / d v     = -I,
+
+so row k of the (K, 6) Jacobian J is  g_k^T [hat(p*), -I]  with g_k = d psi_k / d p (3,) at the
+selected point p* of feature k. The g_k come from forward mode: push the three unit tangents
+e_x, e_y, e_z through the network at the distinct selected points only (at most K of them, and
+in practice a few hundred of N), masking each layer's tangent with the ReLU's derivative at the
+float pre-activation (1 where it is > 0). That is three passes of the float network over those
+points, on the host.
+
+The selected indices come from the backend: computed in float for ``float`` and ``torch``, and
+returned by the core (or its bit-exact model) for ``fixed``, ``rtl`` and ``pynq``, where they
+follow the core's tie rule: the first point that reaches the maximum (point 0 for a feature
+that stays 0 over the whole cloud, whose derivative is then 0 through the ReLU mask).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from ..geometry import hat
+
+
+def argmax_features(folded, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Float global feature (K,) and its arg-max (K,) int64: the first point reaching each max.
+
+    ``folded``: :class:`pnlk.model.FoldedWeights`; ``points``: (N, 3) float64.
+    """
+    x = np.asarray(points, dtype=np.float64)
+    for w, b in zip(folded.weights, folded.biases):
+        x = np.maximum(x @ w.T + b, 0.0)
+    idx = np.argmax(x, axis=0)                  # numpy returns the first index of the maximum
+    return x[idx, np.arange(x.shape[1])], idx.astype(np.int64)
+
+
+def point_gradients(folded, points: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """(K, 3): d psi_k / d p at the selected point ``points[idx[k]]`` of each feature k.
+
+    Three forward-mode passes (tangents e_x, e_y, e_z) over the distinct selected points.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    idx = np.asarray(idx, dtype=np.int64)
+    k = folded.weights[-1].shape[0]
+    if idx.shape != (k,):
+        raise InputError(f"arg-max indices: expected shape ({k},), got {idx.shape}")
+    if idx.size and (idx.min() < 0 or idx.max() >= pts.shape[0]):
+        raise InputError(f"arg-max indices out of range for {pts.shape[0]} points: "
+                         f"[{idx.min()}, {idx.max()}]")
+    sel, pos = np.unique(idx, return_inverse=True)   # distinct points, and where each k's is
+    x = pts[sel]                                      # (M, 3)
+    tan = np.broadcast_to(np.eye(3)[:, None, :], (3, sel.size, 3))   # (3 passes, M, D_0)
+    for w, b in zip(folded.weights, folded.biases):
+        a = x @ w.T + b                               # float pre-activations (M, D)
+        on = a > 0.0
+        x = np.where(on, a, 0.0)
+        tan = (tan @ w.T) * on                        # d/dp through FC, then the ReLU's mask
+    # tan[d, m, k]: derivative of output k at distinct point m along axis d
+    return tan[:, pos.reshape(-1), np.arange(k)].T    # (K, 3)
+
+
+def twist_jacobian(points: np.ndarray, idx: np.ndarray, grads: np.ndarray) -> np.ndarray:
+    """(K, 6) derivative of phi(exp(-x) P) at x = 0 from the point gradients (K, 3)."""
+    p = np.asarray(points, dtype=np.float64)[np.asarray(idx, dtype=np.int64)]   # (K, 3)
+    g = np.asarray(grads, dtype=np.float64)
+    rot = np.einsum("kd,kde->ke", g, hat(p))          # g^T hat(p*)
+    return np.concatenate([rot, -g], axis=1)
+
+
+def analytic_jacobian(folded, points: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """(K, 6) analytic PointNetLK Jacobian of ``points`` (N, 3) given the arg-max ``idx`` (K,)."""
+    return twist_jacobian(points, idx, point_gradients(folded, points, idx))
