@@ -103,6 +103,7 @@ def icp(template, source, nn: str = "kdtree", max_iter: int = DEFAULT_MAX_ITER,
         g = delta @ g
         iterations += 1
     cloud_issue = degeneracy(tmpl, "template") or degeneracy(src, "source")
+    stop = "xtol" if converged else "max_iter"
     if cloud_issue:
         converged = False
         reason = f"degenerate input: {cloud_issue}"
@@ -118,5 +119,5 @@ def icp(template, source, nn: str = "kdtree", max_iter: int = DEFAULT_MAX_ITER,
     return RegistrationResult(
         transform=g, iterations=iterations, converged=converged, reason=reason,
         method=f"icp-{nn}", extractor_calls=0, time_s=total, time_features_s=0.0,
-        time_other_s=total, residuals=residuals,
+        time_other_s=total, residuals=residuals, stop=stop,
     )

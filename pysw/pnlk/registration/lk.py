@@ -5,7 +5,9 @@ pynq) or any object with ``features(points (N, 3)) -> (K,)``.
 
 from __future__ import annotations
 
+import hashlib
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -13,9 +15,21 @@ from ..cloud import as_cloud
 from ..errors import InputError, PnlkError
 from ..geometry import exp_se3, translation
 from .degenerate import degeneracy
+from .jacobian import analytic_jacobian
 from .result import DEFAULT_MAX_ITER, RegistrationResult
 
-JACOBIANS = ("backward", "central")
+JACOBIANS = ("backward", "central", "analytic")
+#: Stopping rules: ``xtol`` (||xi|| < xtol), ``resolution`` (the update is below what the
+#: features resolve, or the residual stopped decreasing), ``auto`` (resolution on integer
+#: backends, xtol on float ones).
+STOP_RULES = ("auto", "xtol", "resolution")
+#: Why the LK loop stopped (``RegistrationResult.stop``); ``rank``: J is zero, no pass ran. A
+#: degenerate input or a rank-deficient J also makes ``converged`` False (``reason`` says so).
+STOP_CODES = ("xtol", "resolution", "predicted", "residual", "max_iter", "rank")
+#: Source extractions (passes) = iterations + this, per stop code: the xtol pass applies no
+#: update, and a residual stop undoes the last update.
+PASSES_BEYOND_UPDATES = {"xtol": 1, "resolution": 0, "predicted": 0, "residual": 2,
+                         "max_iter": 0, "rank": 0}
 
 
 class _CountingExtractor:
@@ -28,17 +42,13 @@ class _CountingExtractor:
                 raise InputError("the extractor must have features(points) -> (K,) (a pnlk backend)")
             fn = extractor
         self._fn = fn
+        self._argmax = getattr(extractor, "features_argmax", None)
         self.calls = 0
         self.time_s = 0.0
         self.dim: int | None = None
 
-    def __call__(self, points: np.ndarray) -> np.ndarray:
-        t0 = time.perf_counter()
-        try:
-            phi = np.asarray(self._fn(points), dtype=np.float64)
-        finally:
-            self.calls += 1
-            self.time_s += time.perf_counter() - t0
+    def _check(self, phi) -> np.ndarray:
+        phi = np.asarray(phi, dtype=np.float64)
         if phi.ndim != 1 or (self.dim is not None and phi.shape[0] != self.dim):
             raise PnlkError(f"the feature extractor returned shape {phi.shape}, expected "
                             f"({self.dim if self.dim is not None else 'K'},)")
@@ -46,6 +56,69 @@ class _CountingExtractor:
             raise PnlkError("the feature extractor returned non-finite values")
         self.dim = phi.shape[0]
         return phi
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        t0 = time.perf_counter()
+        try:
+            phi = self._fn(points)
+        finally:
+            self.calls += 1
+            self.time_s += time.perf_counter() - t0
+        return self._check(phi)
+
+    def argmax(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One extraction that also returns the max-pool's selected point per feature."""
+        t0 = time.perf_counter()
+        try:
+            phi, idx = self._argmax(points)
+        finally:
+            self.calls += 1
+            self.time_s += time.perf_counter() - t0
+        phi = self._check(phi)
+        idx = np.asarray(idx)
+        if idx.shape != phi.shape or not np.issubdtype(idx.dtype, np.integer):
+            raise PnlkError(f"the arg-max reply has shape {idx.shape} ({idx.dtype}), expected "
+                            f"({phi.shape[0]},) integers")
+        return phi, idx.astype(np.int64)
+
+
+@dataclass
+class TemplateState:
+    """What PointNetLK keeps of a template between registrations (:meth:`PointNetLK.prepare`).
+
+    ``points`` (N, 3): the template, centred; ``mean`` (3,); ``phi`` (K,) its feature; ``J``
+    (K, 6) and ``J_pinv`` (6, K) the Jacobian and its pseudo-inverse; ``singular_values`` (6,)
+    and ``rank``; ``resolution`` (6,): per twist component, the largest update that a change
+    of one LSB in every feature can cause through J+ (None where the features have no LSB);
+    ``lsb``: that LSB; ``extractor_calls`` and ``time_s`` / ``time_features_s``: the cost of
+    preparing it; ``key``: what it was prepared from (a digest of the array and the options).
+    """
+
+    points: np.ndarray
+    mean: np.ndarray
+    phi: np.ndarray
+    J: np.ndarray
+    J_pinv: np.ndarray
+    singular_values: np.ndarray
+    rank: int
+    resolution: np.ndarray | None
+    lsb: float | None
+    jacobian: str
+    extractor_calls: int
+    time_s: float
+    time_features_s: float
+    degenerate: str | None
+    key: tuple
+
+
+def twist_resolution(J_pinv: np.ndarray, lsb: float) -> np.ndarray:
+    """(6,): max over feature changes |dphi_k| <= lsb of |(J+ dphi)_i|, i.e. lsb * ||row_i(J+)||_1.
+
+    The exact worst case of each twist component under a change of at most one LSB in every
+    feature (attained by dphi = lsb * sign(row_i)). An update no larger than this in every
+    component cannot be told apart from one LSB of feature noise.
+    """
+    return float(lsb) * np.abs(J_pinv).sum(axis=1)
 
 
 class PointNetLK:
@@ -58,18 +131,35 @@ class PointNetLK:
     max_iter
         Most LK updates (default 20, as the paper's driver).
     xtol
-        Stop when ``||xi|| < xtol``: the update (a twist, rotation first) is negligible.
+        Rule ``xtol``: stop when ``||xi|| < xtol`` (a twist, rotation first).
+    stop
+        ``"xtol"``, ``"resolution"`` or ``"auto"`` (default): ``resolution`` where the extractor
+        has a fixed-point format (``fixed``, ``rtl``, ``pynq``), ``xtol`` otherwise.
+        ``resolution`` stops when every component of the update is within the twist change
+        that one LSB in every feature can cause through J+ (:func:`twist_resolution`), or when
+        the updates contract so fast that the next one is predicted to be (the last update is
+        applied either way, then the loop ends), or when the feature residual did not decrease
+        (the pose with the smaller residual is kept). See docs/registration.md.
+    lsb
+        Feature resolution for ``resolution``; default the extractor's ``feature_lsb``
+        (2**-F), else the float format's epsilon times the template's largest feature.
     delta
         Finite-difference step of the Jacobian, in radians and template units (default 1e-2).
     jacobian
-        ``"backward"`` (6 perturbed templates, the reference PointNetLK) or ``"central"``
-        (12, as in the authors' later PointLKCore).
+        ``"backward"`` (6 perturbed templates, the reference PointNetLK), ``"central"``
+        (12, as in the authors' later PointLKCore) or ``"analytic"`` (one extraction that
+        returns the max-pool's arg-max, then three forward-mode passes of the float network on
+        the host; :mod:`pnlk.registration.jacobian`).
     center
         Subtract each cloud's mean before registering, as the reference does; the centring is
         folded back into the returned transform.
     rank_rtol
         Singular values of J below ``rank_rtol * max`` count as zero: those directions are left
         out of the pseudo-inverse, and the result says J was rank-deficient.
+    reuse_template
+        Keep the last template's state (feature, J, J+) and reuse it when the next registration
+        has the same template array (same bytes) and options: the template then costs no
+        extraction. :meth:`prepare` gives the state explicitly.
 
     A template or source whose points coincide or lie on one line does not determine every
     rigid motion. The driver still aligns what is determined and returns a finite transform,
@@ -79,17 +169,20 @@ class PointNetLK:
     The algorithm (inverse compositional). With the centred template T and source S:
 
     1. phi_T = phi(T); for each basis twist e_i, ``J_i = (phi(exp(-delta e_i) T) - phi_T) / delta``
-       (backward) or ``(phi(exp(-delta e_i) T) - phi(exp(+delta e_i) T)) / (2 delta)`` (central).
-       J is (K, 6); its pseudo-inverse J+ (6, K) is taken once, by SVD.
-    2. Repeat: ``xi = J+ (phi(g S) - phi_T)``; stop if ``||xi|| < xtol``; else ``g <- exp(xi) g``.
+       (backward) or ``(phi(exp(-delta e_i) T) - phi(exp(+delta e_i) T)) / (2 delta)`` (central),
+       or J analytic from phi_T's arg-max. J is (K, 6); its pseudo-inverse J+ (6, K) is taken
+       once, by SVD.
+    2. Repeat: ``xi = J+ (phi(g S) - phi_T)``; stop by the rule; else ``g <- exp(xi) g``.
 
     phi(g S) ~ phi(exp(-xi*) T) ~ phi_T + J xi* when exp(xi*) g S = T, so each step solves for
-    the remaining motion. Extractor calls: 1 + 6 (or 12) + one per iteration checked.
+    the remaining motion. Extractor calls: 1 + 6 (or 12, or 0 for analytic) for the template,
+    none when it is reused, and one per pass.
     """
 
     def __init__(self, extractor, max_iter: int = DEFAULT_MAX_ITER, xtol: float = 1e-7,
                  delta: float = 1e-2, jacobian: str = "backward", center: bool = True,
-                 rank_rtol: float = 1e-6):
+                 rank_rtol: float = 1e-6, stop: str = "auto", lsb: float | None = None,
+                 reuse_template: bool = True):
         if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
             raise InputError(f"max_iter must be a non-negative integer, got {max_iter!r}")
         for nm, v in (("xtol", xtol), ("delta", delta), ("rank_rtol", rank_rtol)):
@@ -99,6 +192,11 @@ class PointNetLK:
             raise InputError(f"delta must be > 0, got {delta!r}")
         if jacobian not in JACOBIANS:
             raise InputError(f"jacobian must be one of {JACOBIANS}, got {jacobian!r}")
+        if stop not in STOP_RULES:
+            raise InputError(f"stop must be one of {STOP_RULES}, got {stop!r}")
+        if lsb is not None and not (isinstance(lsb, (int, float, np.floating)) and np.isfinite(lsb)
+                                    and lsb > 0):
+            raise InputError(f"lsb must be a finite number > 0, got {lsb!r}")
         self.extractor = extractor
         self.max_iter = int(max_iter)
         self.xtol = float(xtol)
@@ -106,70 +204,82 @@ class PointNetLK:
         self.jacobian = jacobian
         self.center = bool(center)
         self.rank_rtol = float(rank_rtol)
+        self.lsb = None if lsb is None else float(lsb)
+        if stop == "auto":
+            stop = "resolution" if getattr(extractor, "feature_lsb", None) else "xtol"
+        self.stop = stop
+        self.reuse_template = bool(reuse_template)
+        if jacobian == "analytic":
+            self._check_analytic()
+        self._counter = _CountingExtractor(extractor)
+        self._cached: TemplateState | None = None
         #: after register(): J (K, 6) and its singular values (6,), for inspection
         self.last_jacobian: np.ndarray | None = None
         self.last_singular_values: np.ndarray | None = None
 
-    def register(self, template, source) -> RegistrationResult:
-        """Align ``source`` (M, 3) onto ``template`` (N, 3); returns ``T_src_to_tmpl`` and stats."""
-        t_start = time.perf_counter()
+    def _check_analytic(self) -> None:
+        ex = self.extractor
+        if getattr(ex, "features_argmax", None) is None or getattr(ex, "folded", None) is None:
+            raise InputError("jacobian='analytic' needs a pnlk backend (an extractor with "
+                             "features_argmax and the float weights); use backward or central "
+                             "for a plain function")
+        if not getattr(ex, "has_argmax", True):
+            raise InputError(f"jacobian='analytic': {ex.describe()} has no arg-max reply (a core "
+                             "built without the index reply); use backward or central")
+
+    # -- the template ---------------------------------------------------------------------------
+
+    def _key(self, tmpl: np.ndarray) -> tuple:
+        digest = hashlib.blake2b(np.ascontiguousarray(tmpl).tobytes(), digest_size=16).hexdigest()
+        return (tmpl.shape, digest, self.jacobian, self.delta, self.center, self.rank_rtol,
+                self.lsb, id(self.extractor))
+
+    def prepare(self, template) -> TemplateState:
+        """The template's feature, Jacobian and J+ (and its twist resolution), for reuse.
+
+        ``template`` (N, 3). Pass the returned state to :meth:`register` in place of the
+        template to register any number of sources against it without extracting it again.
+        """
         tmpl = as_cloud(template, "template", min_points=3)
-        src = as_cloud(source, "source", min_points=3)
-        phi = _CountingExtractor(self.extractor)
-
-        m_tmpl = tmpl.mean(axis=0) if self.center else np.zeros(3)
-        m_src = src.mean(axis=0) if self.center else np.zeros(3)
-        q_tmpl = tmpl - m_tmpl
-        q_src = src - m_src
-
-        phi_t = phi(q_tmpl)
-        J = self._jacobian(phi, q_tmpl, phi_t)
+        key = self._key(tmpl)
+        t_start = time.perf_counter()
+        phi = self._counter
+        calls0, tf0 = phi.calls, phi.time_s
+        m = tmpl.mean(axis=0) if self.center else np.zeros(3)
+        q = tmpl - m
+        if self.jacobian == "analytic":
+            phi_t, idx = phi.argmax(q)
+            J = analytic_jacobian(self.extractor.folded, q, idx)
+        else:
+            phi_t = phi(q)
+            J = self._fd_jacobian(phi, q, phi_t)
         U, s, Vt = np.linalg.svd(J, full_matrices=False)
-        self.last_jacobian, self.last_singular_values = J, s
         rank = int(np.count_nonzero(s > self.rank_rtol * s[0])) if s[0] > 0 else 0
         J_pinv = (Vt[:rank].T / s[:rank]) @ U[:, :rank].T          # (6, K), once
+        lsb = self._feature_lsb(phi_t)
+        state = TemplateState(
+            points=q, mean=m, phi=phi_t, J=J, J_pinv=J_pinv, singular_values=s, rank=rank,
+            resolution=twist_resolution(J_pinv, lsb) if lsb else None, lsb=lsb,
+            jacobian=self.jacobian, extractor_calls=phi.calls - calls0,
+            time_s=time.perf_counter() - t_start, time_features_s=phi.time_s - tf0,
+            degenerate=degeneracy(tmpl, "template"), key=key)
+        if self.reuse_template:
+            self._cached = state
+        return state
 
-        g = np.eye(4)          # maps the centred source onto the centred template
-        residuals: list[float] = []
-        iterations = 0
-        converged = False
-        step = float("nan")
-        if rank > 0:
-            # As the reference: each pass extracts phi(g S) once; no extraction follows the
-            # last update, so a run that hits max_iter makes exactly 1 + 6 + max_iter calls.
-            for _ in range(self.max_iter):
-                r = phi(q_src @ g[:3, :3].T + g[:3, 3]) - phi_t
-                residuals.append(float(np.linalg.norm(r)))
-                xi = J_pinv @ r
-                step = float(np.linalg.norm(xi))
-                if step < self.xtol:
-                    converged = True
-                    break
-                g = exp_se3(xi) @ g
-                iterations += 1
-        degenerate = degeneracy(tmpl, "template") or degeneracy(src, "source")
-        if degenerate:
-            converged = False
-            reason = f"degenerate input: {degenerate}"
-        elif rank < 6:
-            converged = False
-            reason = (f"J is rank-deficient (rank {rank} of 6, singular values "
-                      f"{np.array2string(s, precision=3)}): the template does not determine every "
-                      "rigid motion (collinear, planar-symmetric or coincident points?)")
-        elif converged:
-            reason = f"converged: ||xi|| = {step:.3g} < xtol = {self.xtol:g}"
-        else:
-            reason = f"reached max_iter = {self.max_iter} (last ||xi|| = {step:.3g})"
+    def _feature_lsb(self, phi_t: np.ndarray) -> float | None:
+        if self.lsb is not None:
+            return self.lsb
+        lsb = getattr(self.extractor, "feature_lsb", None)
+        if lsb:
+            return float(lsb)
+        if self.stop != "resolution":
+            return None
+        # a float format: one unit in the last place of the largest feature
+        eps = float(np.finfo(getattr(self.extractor, "feature_dtype", np.float64)).eps)
+        return eps * max(float(np.abs(phi_t).max()), np.finfo(np.float64).tiny)
 
-        T = translation(m_tmpl) @ g @ translation(-m_src)
-        total = time.perf_counter() - t_start
-        return RegistrationResult(
-            transform=T, iterations=iterations, converged=converged, reason=reason,
-            method=f"pointnetlk-{self.jacobian}", extractor_calls=phi.calls, time_s=total,
-            time_features_s=phi.time_s, time_other_s=total - phi.time_s, residuals=residuals,
-        )
-
-    def _jacobian(self, phi, q_tmpl: np.ndarray, phi_t: np.ndarray) -> np.ndarray:
+    def _fd_jacobian(self, phi, q_tmpl: np.ndarray, phi_t: np.ndarray) -> np.ndarray:
         """(K, 6) derivative of phi(exp(-x) T) at x = 0, by finite differences."""
         d = self.delta
         minus = exp_se3(-d * np.eye(6))                          # (6, 4, 4)
@@ -179,6 +289,111 @@ class PointNetLK:
         plus = exp_se3(d * np.eye(6))
         f_plus = np.stack([phi(q_tmpl @ D[:3, :3].T + D[:3, 3]) for D in plus], axis=1)
         return (f_minus - f_plus) / (2.0 * d)
+
+    def _state_for(self, template) -> tuple[TemplateState, bool]:
+        if isinstance(template, TemplateState):
+            return template, True
+        tmpl = as_cloud(template, "template", min_points=3)
+        if self.reuse_template and self._cached is not None and self._cached.key == self._key(tmpl):
+            return self._cached, True
+        return self.prepare(tmpl), False
+
+    # -- registration ---------------------------------------------------------------------------
+
+    def register(self, template, source) -> RegistrationResult:
+        """Align ``source`` (M, 3) onto ``template`` (N, 3, or a :meth:`prepare` state); returns
+        ``T_src_to_tmpl`` and stats."""
+        t_start = time.perf_counter()
+        src = as_cloud(source, "source", min_points=3)
+        phi = self._counter
+        calls0, tf0 = phi.calls, phi.time_s
+        st, reused = self._state_for(template)
+        tmpl_calls = 0 if reused else st.extractor_calls
+        self.last_jacobian, self.last_singular_values = st.J, st.singular_values
+
+        m_src = src.mean(axis=0) if self.center else np.zeros(3)
+        q_src = src - m_src
+        g = np.eye(4)          # maps the centred source onto the centred template
+        residuals: list[float] = []
+        steps: list[float] = []
+        iterations = 0
+        stop = "max_iter"
+        step = float("nan")
+        res_stop = self.stop == "resolution"
+        prev_g, prev_r = None, np.inf
+        if st.rank > 0:
+            # Each pass extracts phi(g S) once; no extraction follows the last update, so a run
+            # that hits max_iter makes exactly max_iter source extractions.
+            for _ in range(self.max_iter):
+                r = phi(q_src @ g[:3, :3].T + g[:3, 3]) - st.phi
+                rn = float(np.linalg.norm(r))
+                residuals.append(rn)
+                xi = st.J_pinv @ r
+                step = float(np.linalg.norm(xi))
+                steps.append(step)
+                if res_stop:
+                    if rn >= prev_r:
+                        g = prev_g          # the last update did not reduce the residual: undo it
+                        iterations -= 1
+                        stop = "residual"
+                        break
+                    if st.resolution is not None:
+                        # the update is known, so applying it is free; only checking it is not
+                        if np.all(np.abs(xi) <= st.resolution):
+                            stop = "resolution"
+                        elif len(steps) > 1 and steps[-2] > 0 and step < steps[-2]:
+                            # contraction: the next update, predicted rho * xi, is within resolution
+                            rho = step / steps[-2]
+                            if np.all(rho * np.abs(xi) <= st.resolution):
+                                stop = "predicted"
+                        if stop != "max_iter":
+                            g = exp_se3(xi) @ g
+                            iterations += 1
+                            break
+                elif step < self.xtol:
+                    stop = "xtol"
+                    break
+                prev_g, prev_r = g, rn
+                g = exp_se3(xi) @ g
+                iterations += 1
+        degenerate = st.degenerate or degeneracy(src, "source")
+        converged = stop in ("xtol", "resolution", "predicted", "residual")
+        if st.rank == 0:
+            stop = "rank"                   # J is zero: no pass ran
+        if degenerate:
+            converged = False
+            reason = f"degenerate input: {degenerate}"
+        elif st.rank < 6:
+            converged = False
+            reason = (f"J is rank-deficient (rank {st.rank} of 6, singular values "
+                      f"{np.array2string(st.singular_values, precision=3)}): the template does "
+                      "not determine every rigid motion (collinear, planar-symmetric or "
+                      "coincident points?)")
+        elif stop == "xtol":
+            reason = f"converged: ||xi|| = {step:.3g} < xtol = {self.xtol:g}"
+        elif stop == "resolution":
+            reason = (f"converged: the update (||xi|| = {step:.3g}) is within the features' "
+                      f"resolution (one LSB = {st.lsb:.3g} through J+) in every component")
+        elif stop == "predicted":
+            reason = (f"converged: the updates contract by {steps[-1] / steps[-2]:.3g} per pass, so "
+                      f"the next one (predicted from ||xi|| = {step:.3g}) is within the features' "
+                      f"resolution (one LSB = {st.lsb:.3g} through J+); applied the last update")
+        elif stop == "residual":
+            reason = (f"converged: the feature residual stopped decreasing ({residuals[-1]:.4g} "
+                      f">= {residuals[-2]:.4g}); kept the pose before the last update")
+        else:
+            reason = f"reached max_iter = {self.max_iter} (last ||xi|| = {step:.3g})"
+
+        T = translation(st.mean) @ g @ translation(-m_src)
+        total = time.perf_counter() - t_start
+        feat = phi.time_s - tf0
+        return RegistrationResult(
+            transform=T, iterations=iterations, converged=converged, reason=reason,
+            method=f"pointnetlk-{st.jacobian}", extractor_calls=phi.calls - calls0,
+            time_s=total, time_features_s=feat, time_other_s=total - feat,
+            residuals=residuals, stop=stop, template_calls=tmpl_calls,
+            source_calls=phi.calls - calls0 - tmpl_calls, template_reused=reused, steps=steps,
+        )
 
 
 def pointnetlk(template, source, extractor, **options) -> RegistrationResult:

@@ -18,13 +18,18 @@ class RegistrationResult:
 
     * ``transform``: (4, 4) ``T_src_to_tmpl``, maps the original source onto the original template.
     * ``iterations``: updates applied (LK steps or ICP steps).
-    * ``converged``: the update fell below ``xtol`` before ``max_iter``; ``reason`` says why it
-      stopped either way (and names a degenerate input).
-    * ``extractor_calls``: feature extractions (PointNetLK; 0 for ICP).
+    * ``converged``: a stopping rule ended it before ``max_iter``; ``reason`` says why it
+      stopped either way (and names a degenerate input), ``stop`` why the loop ended, as a
+      code: ``xtol``, ``resolution``, ``predicted``, ``residual`` (PointNetLK's format-aware
+      rule), ``max_iter`` or ``rank`` (PointNetLK's J is zero).
+    * ``extractor_calls``: feature extractions (PointNetLK; 0 for ICP), of which
+      ``template_calls`` for the template and its Jacobian (0 when ``template_reused``) and
+      ``source_calls`` one per pass.
     * ``time_s`` = ``time_features_s`` + ``time_other_s``: wall time, split into the feature
       extractor (the accelerator's share) and everything else (the paper's breakdown).
     * ``residuals``: per iteration, ``||phi(S) - phi(T)||`` (PointNetLK) or the RMS
       nearest-neighbour distance (ICP), before that iteration's update; for debugging.
+      ``steps``: per pass, the norm of the update it computed.
     """
 
     transform: np.ndarray
@@ -37,6 +42,11 @@ class RegistrationResult:
     time_features_s: float = 0.0
     time_other_s: float = 0.0
     residuals: list[float] = field(default_factory=list)
+    stop: str = ""
+    template_calls: int = 0
+    source_calls: int = 0
+    template_reused: bool = False
+    steps: list[float] = field(default_factory=list)
 
     @property
     def rotation(self) -> np.ndarray:
@@ -69,4 +79,9 @@ class RegistrationResult:
             "time_features_s": self.time_features_s,
             "time_other_s": self.time_other_s,
             "residuals": [float(r) for r in self.residuals],
+            "stop": self.stop,
+            "template_calls": self.template_calls,
+            "source_calls": self.source_calls,
+            "template_reused": self.template_reused,
+            "steps": [float(s) for s in self.steps],
         }
