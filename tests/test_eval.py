@@ -13,6 +13,7 @@ from pnlk.backends.fixed import FixedBackend
 from pnlk.eval import COLUMNS, load_samples, make_pairs, parse_angles
 from pnlk.eval.timing import COLUMNS as TIME_COLUMNS
 from pnlk.geometry import invert, rotation_angle_deg
+from pnlk.registration.lk import PASSES_BEYOND_UPDATES
 
 from .helpers import assert_clean_error, pnlk
 
@@ -81,7 +82,13 @@ def test_eval_accuracy_writes_csv_png_and_summary(tmp_path, data_dir):
         assert row["converged"] in ("true", "false") and 0 <= int(row["iterations"]) <= 20
         assert float(row["time_s"]) > 0
         if row["method"].startswith("pointnetlk"):
-            assert int(row["extractor_calls"]) == 7 + int(row["iterations"]) + (row["converged"] == "true")
+            beyond = PASSES_BEYOND_UPDATES[row["stop"]]
+            assert int(row["template_calls"]) == 7
+            assert int(row["source_calls"]) == int(row["iterations"]) + beyond
+            assert int(row["extractor_calls"]) == 7 + int(row["source_calls"])
+            # float keeps xtol; fixed point stops by its resolution rule
+            assert row["stop"] in (("xtol", "max_iter") if "float" in row["method"] else
+                                   ("resolution", "predicted", "residual", "max_iter"))
     # the model registers the unseen shapes at 30 deg in float (the must-show, in small)
     lk30 = [float(r["rot_err_deg"]) for r in rows if r["method"] == "pointnetlk-float" and r["angle_deg"] == "30"]
     assert max(lk30) < 1.0, lk30

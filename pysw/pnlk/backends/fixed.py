@@ -32,6 +32,7 @@ class FixedBackend(Backend):
         stats = SaturationStats()
         phi, idx = self.qnet.features_argmax(points, stats)
         self.last_stats = stats
+        self.total_stats.add(stats)
         return phi, idx
 
     def describe(self) -> str:

@@ -4,6 +4,9 @@
   backends and ICP, on the same pairs (Sec. V-A, Fig. 7), for the seen or the unseen class half.
 * ``pnlk eval quant``: the same against the word width W = 16..32 of the fixed backend (Fig. 11),
   with the saturation counts of each W.
+* ``pnlk eval variants``: PointNetLK's Jacobians (backward, central, analytic) and stopping rules
+  (xtol, resolution) on one backend: extractions per registration (a histogram), why each run
+  stopped, and the errors.
 """
 
 from __future__ import annotations
@@ -48,6 +51,23 @@ def add_parser(sub) -> None:
                    help="comma-separated word widths, 16..32 (default 16,20,24,28,32)")
     q.add_argument("--no-float", action="store_true", help="leave out the float reference")
     q.set_defaults(func=run_quant)
+
+    v = esub.add_parser("variants", help="Jacobian x stopping rule: extractions and errors",
+                        description="Register the pairs with PointNetLK on one backend for every "
+                                    "combination of --jacobians and --stops; print the errors, "
+                                    "the extractions per registration and why each run stopped, "
+                                    "and write variants_<split>.csv/.png/.json.")
+    _common(v)
+    v.add_argument("--backend", default="fixed32",
+                   help="float, torch or fixed<W> (default fixed32)")
+    v.add_argument("--jacobians", default="backward,central,analytic",
+                   help="comma-separated: backward, central, analytic (default all three)")
+    v.add_argument("--stops", default="xtol,resolution",
+                   help="comma-separated stopping rules: xtol, resolution (default both)")
+    v.add_argument("--name", default=None,
+                   help="file stem in --out-dir (default variants_<split>, or _<backend> added "
+                        "for a backend other than fixed32)")
+    v.set_defaults(func=run_variants)
 
 
 def _common(p: argparse.ArgumentParser, default_samples: int | None = None) -> None:
@@ -302,4 +322,79 @@ def run_quant(args) -> int:
          "angles": angles, "bits": bits, "summary": _json_summary(summary), "saturation": sat_rows},
         indent=1))
     print(f"wrote {csv_path}, {sat_path}, {png} and {out / (stem + '.json')}")
+    return 0
+
+
+def run_variants(args) -> int:
+    import numpy as np
+
+    from ..errors import InputError
+    from ..eval import Runner, parse_method, run_all, summarize, write_csv
+    from ..eval.plots import plot_variants
+    from ..registration import JACOBIANS
+    from ..registration.lk import STOP_CODES, STOP_RULES
+
+    base = parse_method(args.backend)
+    if base.kind != "lk" or base.backend == "rtl":
+        raise InputError(f"--backend must be float, torch or fixed<W>, got {args.backend!r}")
+    jacs = [j.strip() for j in args.jacobians.split(",") if j.strip()]
+    stops = [x.strip() for x in args.stops.split(",") if x.strip()]
+    bad = [j for j in jacs if j not in JACOBIANS] + [x for x in stops if x not in STOP_RULES]
+    if bad or not jacs or not stops:
+        raise InputError(f"--jacobians/--stops: unknown {bad or 'none given'}; choose from "
+                         f"{', '.join(JACOBIANS)} and {', '.join(STOP_RULES)}")
+    methods = [base.with_options(j, x) for j in jacs for x in stops]
+    weights, model, half, angles, samples, pairs = _setup(args)
+    print(_describe(args, model, half, samples, angles))
+    print(f"backend {args.backend}; variants: {', '.join(m.key for m in methods)}", flush=True)
+    short = {m.name: m.key.split(":", 1)[1] for m in methods}
+    with Runner(methods, weights, max_iter=args.max_iter, xtol=args.xtol) as runner:
+        runner.open()
+        rows = run_all(pairs, runner, args.split, log=lambda s: print(s, flush=True), short=short)
+    stem = args.name or (f"variants_{args.split}" + ("" if args.backend == "fixed32"
+                                                     else f"_{args.backend}"))
+    out = Path(args.out_dir)
+    csv_path = write_csv(rows, out / f"{stem}.csv")
+    summary = summarize(rows)
+    print()
+    _print_table(summary, methods, angles, "rot_median", "median rotation error [deg]")
+    _print_table(summary, methods, angles, "ok_1deg", "share of pairs with rotation error < 1 deg")
+    w = max(len(m.key) for m in methods) + 2
+    print("\nper variant, over all pairs: registered (< 1 deg), median error [deg], extractions "
+          "per registration (template + passes), why the loop stopped")
+    stats = []
+    for m in methods:
+        rs = [r for r in rows if r["method"] == m.name]
+        calls = np.array([r["extractor_calls"] for r in rs])
+        tcalls = np.array([r["template_calls"] for r in rs])
+        ok = sum(r["rot_err_deg"] < 1.0 for r in rs)
+        why = {c: sum(r["stop"] == c for r in rs) for c in STOP_CODES}
+        hist = np.bincount(calls, minlength=int(calls.max()) + 1)
+        stats.append({"method": m.name, "key": m.key, "registered": ok, "pairs": len(rs),
+                      "rot_median": float(np.median([r["rot_err_deg"] for r in rs])),
+                      "calls_mean": float(calls.mean()), "template_calls": int(tcalls.max()),
+                      "passes_mean": float((calls - tcalls).mean()),
+                      "stop": {c: n for c, n in why.items() if n},
+                      "histogram": {int(k): int(n) for k, n in enumerate(hist) if n}})
+        print(f"{m.key:<{w}} {ok:3d}/{len(rs)}  {stats[-1]['rot_median']:.3g}  calls "
+              f"{calls.mean():5.2f} (template {int(tcalls.max())}, passes "
+              f"{stats[-1]['passes_mean']:.2f})  stop: "
+              + ", ".join(f"{c} {n}" for c, n in stats[-1]["stop"].items()))
+    print("\nhistogram of extractions per registration:")
+    top = max(max(s_["histogram"]) for s_ in stats)
+    lo = min(min(s_["histogram"]) for s_ in stats)
+    print(f"{'calls':>{w}} " + "".join(f"{c:>4d}" for c in range(lo, top + 1)))
+    for s_ in stats:
+        print(f"{s_['key']:>{w}} " + "".join(f"{s_['histogram'].get(c, 0):>4d}"
+                                             for c in range(lo, top + 1)))
+    title = (f"PointNetLK variants on {args.backend}: ModelNet40 {args.split} classes "
+             f"({_shapes(samples)}, N = {args.num_points}, theta = "
+             f"{', '.join(f'{a:g}' for a in angles)} deg); trained on {half}")
+    png = plot_variants(rows, methods, out / f"{stem}.png", title)
+    (out / f"{stem}.json").write_text(json.dumps(
+        {"model": model, "split": args.split, "train_half": half, "backend": args.backend,
+         "samples": [s_.name for s_ in samples], "angles": angles, "max_iter": args.max_iter,
+         "xtol": args.xtol, "seed": args.seed, "num_points": args.num_points,
+         "variants": stats, "summary": _json_summary(summary)}, indent=1))
+    print(f"wrote {csv_path}, {png} and {out / (stem + '.json')}")
     return 0

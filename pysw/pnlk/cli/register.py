@@ -7,6 +7,7 @@ from .common import add_backend_options
 
 def add_parser(sub) -> None:
     from ..registration import DEFAULT_MAX_ITER, JACOBIANS, NN_METHODS
+    from ..registration.lk import STOP_RULES
 
     p = sub.add_parser(
         "register", help="register a source cloud onto a template (PointNetLK or ICP)",
@@ -22,9 +23,16 @@ def add_parser(sub) -> None:
     p.add_argument("--max-iter", type=int, default=DEFAULT_MAX_ITER, metavar="K",
                    help=f"most iterations (default {DEFAULT_MAX_ITER})")
     p.add_argument("--xtol", type=float, default=1e-7,
-                   help="stop when the update's twist norm is below this (default 1e-7)")
+                   help="stop when the update's twist norm is below this (default 1e-7; "
+                        "PointNetLK: the rule of --stop xtol)")
+    p.add_argument("--stop", choices=STOP_RULES, default="auto",
+                   help="PointNetLK stopping rule: xtol, or resolution (the update is within what "
+                        "one LSB of the features resolves, or the residual stopped decreasing); "
+                        "auto = resolution on integer backends, xtol on float ones (default)")
     p.add_argument("--jacobian", choices=JACOBIANS, default="backward",
-                   help="PointNetLK finite differences: backward (6 extractions) or central (12)")
+                   help="PointNetLK Jacobian: backward (6 extra extractions) or central (12) "
+                        "finite differences, or analytic (none: the template's extraction also "
+                        "returns the max-pool's arg-max; default backward)")
     p.add_argument("--delta", type=float, default=1e-2,
                    help="PointNetLK finite-difference step (default 1e-2)")
     p.add_argument("--num-points", type=int, default=None, metavar="N",
@@ -62,10 +70,10 @@ def run(args) -> int:
     if args.method == "pointnetlk":
         with backends.create(args.backend, args.weights, **config) as be:
             backend_desc = be.describe()
-            rep = register_pair(pair, parse_method(backend_method_key(args)), be,
+            method = parse_method(backend_method_key(args)).with_options(args.jacobian, args.stop)
+            rep = register_pair(pair, method, be,
                                 describe=f"pointnetlk ({args.jacobian}, {backend_desc})",
-                                max_iter=args.max_iter, xtol=args.xtol, delta=args.delta,
-                                jacobian=args.jacobian)
+                                max_iter=args.max_iter, xtol=args.xtol, delta=args.delta)
             core = core_report(be)
     else:
         backend_desc = None

@@ -175,6 +175,40 @@ def plot_time(rows: list[dict], path: str | os.PathLike, title: str, breakdown_n
     return _save(fig, path)
 
 
+def plot_variants(rows: list[dict], methods: list, path: str | os.PathLike, title: str) -> Path:
+    """PointNetLK variants on the same pairs. Left: histogram of the extractions per registration
+    (template + source passes); right: median rotation error against theta."""
+    plt = _plt()
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 5.5))
+    top = max(int(r["extractor_calls"]) for r in rows)
+    bins = np.arange(0.5, top + 1.5)
+    width = 0.8 / max(len(methods), 1)
+    for i, m in enumerate(methods):
+        calls = np.array([int(r["extractor_calls"]) for r in rows if r["method"] == m.name])
+        if not calls.size:
+            continue
+        h, _ = np.histogram(calls, bins=bins)
+        st = _style(i, m.name)
+        ax.bar(np.arange(1, top + 1) - 0.4 + (i + 0.5) * width, h, width=width, color=st["color"],
+               label=f"{m.label}: mean {calls.mean():.1f}")
+        angles = sorted({r["angle_deg"] for r in rows if r["method"] == m.name})
+        med = [np.median([r["rot_err_deg"] for r in rows
+                          if r["method"] == m.name and r["angle_deg"] == a]) for a in angles]
+        bx.plot(angles, [max(v, FLOOR["rot"]) for v in med], label=m.label, **st)
+    ax.set_xlabel("feature extractions per registration (template and its Jacobian + passes)")
+    ax.set_ylabel("registrations")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
+    ax.grid(True, axis="y", alpha=0.3)
+    bx.set_yscale("log")
+    bx.set_xlabel(r"initial rotation angle $\theta$ [deg]")
+    bx.set_ylabel("median rotation error [deg]")
+    bx.grid(True, which="both", alpha=0.3)
+    bx.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    return _save(fig, path)
+
+
 def _save(fig, path) -> Path:
     import matplotlib.pyplot as plt
 

@@ -28,7 +28,8 @@ __all__ = ["COLUMNS", "Method", "Runner", "compare_transforms", "method_from_nam
 #: in unit-cube units; time_* in seconds; core_cycles only for the rtl backend).
 COLUMNS = ("split", "class", "sample", "points_from", "angle_deg", "method", "rot_err_deg",
            "trans_err", "iterations", "converged", "extractor_calls", "time_s",
-           "time_features_s", "time_other_s", "core_cycles")
+           "time_features_s", "time_other_s", "core_cycles", "stop", "template_calls",
+           "source_calls")
 
 
 def read_csv(path: str | os.PathLike) -> list[dict]:
@@ -60,8 +61,12 @@ class Runner:
     backends: dict = field(default_factory=dict)
 
     def open(self, log: Callable[[str], None] = print) -> None:
+        shared: dict = {}        # variants of one backend (Jacobian, stopping rule) share it
         for m in self.methods:
             if m.kind != "lk" or m.name in self.backends:
+                continue
+            if (m.backend, m.bits) in shared:
+                self.backends[m.name] = shared[(m.backend, m.bits)]
                 continue
             t0 = time.perf_counter()
             try:
@@ -78,10 +83,10 @@ class Runner:
                 raise
             if m.backend == "rtl":
                 log(f"rtl backend ready: {be.describe()} ({time.perf_counter() - t0:.1f} s to start)")
-            self.backends[m.name] = be
+            self.backends[m.name] = shared[(m.backend, m.bits)] = be
 
     def close(self) -> None:
-        for be in self.backends.values():
+        for be in {id(b): b for b in self.backends.values()}.values():
             be.close()
         self.backends.clear()
 
@@ -105,7 +110,8 @@ class Runner:
                 "trans_err": trans, "iterations": res.iterations, "converged": res.converged,
                 "extractor_calls": res.extractor_calls, "time_s": res.time_s,
                 "time_features_s": res.time_features_s, "time_other_s": res.time_other_s,
-                "core_cycles": cycles, "_transform": res.transform}
+                "core_cycles": cycles, "stop": res.stop, "template_calls": res.template_calls,
+                "source_calls": res.source_calls, "_transform": res.transform}
 
 
 def run_all(pairs: list[EvalPair], runner: Runner, split: str = "",

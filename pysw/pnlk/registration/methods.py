@@ -16,11 +16,12 @@ from ..errors import InputError
 from ..geometry import translation
 from ..quant import MAX_BITS, MIN_BITS
 from .icp import icp
-from .lk import PointNetLK
+from .lk import JACOBIANS, STOP_RULES, PointNetLK
 from .result import RegistrationResult
 
 #: What the command lines accept, for help texts.
 KEYS_HELP = ("float, torch, fixed<W> (e.g. fixed32, fixed20), rtl<W> and pynq<W> (rtl = rtl32), "
+             "each optionally :JACOBIAN[:STOP] (e.g. fixed32:analytic, float:central:resolution), "
              "icp (kd-tree), icp-brute, icp-centered")
 
 
@@ -35,6 +36,8 @@ class Method:
     bits: int | None = None
     nn: str | None = None
     centered: bool = False          # ICP: start from the centroid alignment
+    jacobian: str = "backward"      # PointNetLK: one of JACOBIANS
+    stop: str = "auto"              # PointNetLK: one of STOP_RULES
 
     @property
     def label(self) -> str:
@@ -43,12 +46,30 @@ class Method:
             return (f"ICP ({'kd-tree' if self.nn == 'kdtree' else 'brute force'}"
                     + (", centroids aligned first)" if self.centered else ")"))
         if self.backend == "fixed":
-            return f"PointNetLK fixed W={self.bits}"
-        if self.backend == "rtl":
-            return f"PointNetLK RTL W={self.bits} (Verilator)"
-        if self.backend == "pynq":
-            return f"PointNetLK on the FPGA core W={self.bits} (PYNQ)"
-        return f"PointNetLK {self.backend}"
+            base = f"PointNetLK fixed W={self.bits}"
+        elif self.backend == "rtl":
+            base = f"PointNetLK RTL W={self.bits} (Verilator)"
+        elif self.backend == "pynq":
+            base = f"PointNetLK on the FPGA core W={self.bits} (PYNQ)"
+        else:
+            base = f"PointNetLK {self.backend}"
+        extra = [f"{self.jacobian} J"] if self.jacobian != "backward" else []
+        extra += [f"stop: {self.stop}"] if self.stop != "auto" else []
+        return base + (f", {', '.join(extra)}" if extra else "")
+
+    def with_options(self, jacobian: str = "backward", stop: str = "auto") -> "Method":
+        """This PointNetLK method with another Jacobian and stopping rule; key and name carry
+        them (``fixed32:analytic:xtol``, ``pointnetlk-fixed-w32-analytic-xtol``)."""
+        if self.kind != "lk":
+            raise InputError(f"method {self.key!r}: only PointNetLK methods have a Jacobian")
+        if jacobian not in JACOBIANS or stop not in STOP_RULES:
+            raise InputError(f"method {self.key!r}: the Jacobian is one of {', '.join(JACOBIANS)} "
+                             f"and the stopping rule one of {', '.join(STOP_RULES)}")
+        base = parse_method(self.key.split(":")[0])
+        suffix = [jacobian] if (jacobian != "backward" or stop != "auto") else []
+        suffix += [stop] if stop != "auto" else []
+        return Method(":".join([base.key] + suffix), "-".join([base.name] + suffix), "lk",
+                      backend=base.backend, bits=base.bits, jacobian=jacobian, stop=stop)
 
     @property
     def backend_config(self) -> dict:
@@ -69,6 +90,7 @@ class Method:
         if self.kind == "lk":
             if extractor is None:
                 raise InputError(f"method {self.key!r} needs its feature backend")
+            options = {"jacobian": self.jacobian, "stop": self.stop, **options}
             return PointNetLK(extractor, **options).register(template, source)
         init = None
         if self.centered:
@@ -81,8 +103,13 @@ class Method:
 def parse_method(key: str) -> Method:
     """The Method of a command-line name (see :data:`KEYS_HELP`). ``icp-centered`` is kd-tree
     ICP started from the centroid alignment, the translation PointNetLK gets for free by centring
-    both clouds."""
-    k = str(key).strip()
+    both clouds. A PointNetLK name may add ``:JACOBIAN`` and ``:STOP`` (see :meth:`Method.with_options`)."""
+    k, *opts = str(key).strip().split(":")
+    if opts:
+        m = parse_method(k)
+        if len(opts) > 2 or m.kind != "lk":
+            raise InputError(f"method {key!r}: only PointNetLK methods take :JACOBIAN[:STOP]")
+        return m.with_options(*opts)
     if k in ("float", "torch"):
         return Method(k, f"pointnetlk-{k}", "lk", backend=k)
     m = re.fullmatch(r"(fixed|rtl|pynq)(\d*)", k)
@@ -116,8 +143,12 @@ def method_from_name(name: str) -> Method:
     """The Method of a CSV label (``pointnetlk-fixed-w20`` -> ``fixed20``)."""
     key = {"icp-kdtree": "icp", "icp-kdtree-centered": "icp-centered",
            "icp-brute": "icp-brute"}.get(name)
+    opts = []
     if key is None and name.startswith("pointnetlk-"):
-        key = name.removeprefix("pointnetlk-").replace("-w", "")
+        parts = name.removeprefix("pointnetlk-").replace("-w", "").split("-")
+        while len(parts) > 1 and parts[-1] in JACOBIANS + STOP_RULES:
+            opts.insert(0, parts.pop())
+        key = "-".join(parts)
     if key is None:
         raise InputError(f"unknown method label {name!r} in the CSV")
-    return parse_method(key)
+    return parse_method(":".join([key] + opts))

@@ -151,8 +151,11 @@ def format_report(rep: Report) -> list[str]:
     lines = ["transform (source -> template):", *format_transform(rep.transform)]
     stop = "converged" if res.converged else "stopped"
     lines.append(f"iterations {res.iterations}, {stop}: {res.reason}")
-    if res.extractor_calls:
-        lines.append(f"feature extractions {res.extractor_calls}"
+    if res.extractor_calls or res.template_reused:
+        tmpl = ("template reused" if res.template_reused
+                else f"template and its Jacobian {res.template_calls}")
+        lines.append(f"feature extractions {res.extractor_calls} ({tmpl}, {res.source_calls} "
+                     f"passes; the loop stopped by {res.stop})"
                      + (f", {rep.core_cycles:,} core cycles" if rep.core_cycles is not None else ""))
     if rep.rot_err_deg is not None:
         lines.append(f"error: rotation {rep.rot_err_deg:.4f} deg, translation {rep.trans_err:.6f} "
