@@ -9,6 +9,8 @@
 //   PNLK_L       number of layers L
 //   PNLK_D1..DL  layer widths D_1..D_L (D_0 = 3 is fixed)
 //   PNLK_B1..BL  parallel multipliers B_l of layer l
+//   PNLK_ARG_W   bits of the max-pool's arg-max index (mode FEATURES_ARGMAX takes up to
+//                2^PNLK_ARG_W points); 0 builds the core without the index reply
 //
 // The checks at the end and the static_asserts in pnlk_core.cpp guard what the code itself
 // assumes (the rules are pnlk.hw.config's: B_l divides D_l, a hidden layer has B_l <= D_{l-1}).
@@ -103,6 +105,12 @@
 #endif
 #if PNLK_L < 1 || PNLK_L > 8
 #error "PNLK_L must be 1..8"
+#endif
+#if !defined(PNLK_ARG_W)
+#error "PNLK_ARG_W must be defined (0 for a core without the arg-max reply): use pnlk config"
+#endif
+#if PNLK_ARG_W < 0 || PNLK_ARG_W > 32
+#error "PNLK_ARG_W must be 0..32"
 #endif
 
 #endif  // PNLK_CONFIG_H

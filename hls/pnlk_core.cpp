@@ -303,27 +303,36 @@ points:
     go_out.write(false);
 }
 
+// The index of the max-pool's arg-max (at least 1 bit, so the arrays exist without the reply).
+typedef ap_uint<(PNLK_ARG_W > 0 ? PNLK_ARG_W : 1)> pnlk_index_t;
+
 // The last layer with the max-pool folded in: phi starts at 0 for each extraction, every point's
-// outputs update it, and the K words of phi are the reply (TLAST on the last).
+// outputs update it, and the K words of phi are the reply (TLAST on the last). With `with_index`
+// (mode FEATURES_ARGMAX) K index words follow: per feature the first point that reached its
+// maximum, since only a strictly greater value replaces the stored one (0 if it stayed 0).
 template <int DIN, int DOUT, int B>
 static void output_layer(hls::stream<pnlk_data_t>& in, hls::stream<bool>& go_in,
                          const pnlk_data_t w[DOUT][DIN], const pnlk_data_t b[DOUT],
-                         pnlk_stream_t& out) {
+                         pnlk_stream_t& out, bool with_index) {
     static_assert(B >= 1 && DOUT % B == 0, "B_L must divide D_L");
     typedef typename pnlk_acc<DIN>::type acc_t;
     const int PHI_BANKS = B > 1 ? B : 2;  // a cyclic partition needs a factor of 2 or more
     (void)PHI_BANKS;                      // used only by the pragmas
     pnlk_data_t x[DIN];
     pnlk_data_t phi[DOUT];
+    pnlk_index_t arg[DOUT];
     acc_t acc[B];
 #pragma HLS ARRAY_PARTITION variable=phi type=cyclic factor=PHI_BANKS
+#pragma HLS ARRAY_PARTITION variable=arg type=cyclic factor=PHI_BANKS
 #pragma HLS ARRAY_PARTITION variable=acc type=complete
 clear:
     for (int i = 0; i < DOUT; i++) {
 #pragma HLS PIPELINE II=1
 #pragma HLS UNROLL factor=PHI_BANKS
         phi[i] = 0;
+        arg[i] = 0;
     }
+    ap_uint<32> point = 0;  // points leave in order: the one being pooled
 points:
     while (go_in.read()) {
 #pragma HLS LOOP_TRIPCOUNT min=1 max=1024
@@ -347,16 +356,27 @@ points:
                     acc[u] = a + w[i][j] * xj;
                     if (j == DIN - 1) {
                         pnlk_data_t y = requantize_relu(acc[u]);
-                        if (y > phi[i]) phi[i] = y;
+                        if (y > phi[i]) {
+                            phi[i] = y;
+                            arg[i] = pnlk_index_t(point);
+                        }
                     }
                 }
             }
         }
+        point++;
     }
 reply:
     for (int i = 0; i < DOUT; i++) {
 #pragma HLS PIPELINE II=1
-        out.write(make_word(data_to_word(phi[i]), i == DOUT - 1));
+        out.write(make_word(data_to_word(phi[i]), !with_index && i == DOUT - 1));
+    }
+    if (with_index) {
+    reply_index:
+        for (int i = 0; i < DOUT; i++) {
+#pragma HLS PIPELINE II=1
+            out.write(make_word(ap_uint<32>(arg[i]), i == DOUT - 1));  // zero-extended
+        }
     }
 }
 
@@ -371,11 +391,11 @@ reply:
 #define PNLK_HIDDEN(l, p) \
     hidden_layer<PNLK_DIN##l, PNLK_D##l, PNLK_B##l>(x##p, g##p, w##l, b##l, x##l, g##l)
 #define PNLK_OUTPUT(l, p) \
-    output_layer<PNLK_DIN##l, PNLK_D##l, PNLK_B##l>(x##p, g##p, w##l, b##l, out)
+    output_layer<PNLK_DIN##l, PNLK_D##l, PNLK_B##l>(x##p, g##p, w##l, b##l, out, with_index)
 
 static void extract(pnlk_stream_t& in, pnlk_stream_t& out, ap_uint<32> n,
-                    bool weights_valid PNLK_LAYERS(PNLK_WPARAM), ap_uint<32>& words,
-                    ap_uint<32>& points, ap_uint<4>& err) {
+                    bool weights_valid, bool with_index PNLK_LAYERS(PNLK_WPARAM),
+                    ap_uint<32>& words, ap_uint<32>& points, ap_uint<4>& err) {
 #pragma HLS DATAFLOW
     PNLK_CHANNEL(0, 8)
 #if PNLK_L > 1
@@ -575,9 +595,15 @@ void pnlk_core(pnlk_stream_t& s_axis, pnlk_stream_t& m_axis, ap_uint<32> mode, a
                                 ((ap_uint<32>(err) << PNLK_ACK_ERR_BIT) & ap_uint<32>(PNLK_ACK_ERR_MASK)) |
                                 (crc & ap_uint<32>(PNLK_ACK_CRC_MASK));
         m_axis.write(make_word(ack, true));
-    } else if (mode == PNLK_MODE_FEATURES) {
+    } else if (mode == PNLK_MODE_FEATURES || (PNLK_ARG_W > 0 && mode == PNLK_MODE_FEATURES_ARGMAX)) {
         ap_uint<32> pooled;
-        extract(s_axis, m_axis, num_points, weights_valid PNLK_LAYERS(PNLK_WARG), nwords, pooled, err);
+        const bool with_index = (mode == PNLK_MODE_FEATURES_ARGMAX);
+        // more points than the index holds: read nothing and reply zeros, as for N = 0
+        const bool too_many = with_index && PNLK_ARG_W < 32 &&
+                              ap_uint<33>(num_points) > (ap_uint<33>(1) << PNLK_ARG_W);
+        extract(s_axis, m_axis, too_many ? ap_uint<32>(0) : num_points, weights_valid, with_index
+                PNLK_LAYERS(PNLK_WARG), nwords, pooled, err);
+        if (too_many) err = PNLK_ERR_ARGMAX_RANGE;
         last_points = pooled;
     } else {
         err = PNLK_ERR_BAD_MODE;  // no stream traffic at all
@@ -598,7 +624,8 @@ void pnlk_core(pnlk_stream_t& s_axis, pnlk_stream_t& m_axis, ap_uint<32> mode, a
                (ap_uint<32>(PNLK_PROTO_MINOR) << PNLK_VERSION_MINOR_BIT);
     *cfg_format = (ap_uint<32>(PNLK_W) << PNLK_CFG_FORMAT_W_BIT) |
                   (ap_uint<32>(PNLK_F) << PNLK_CFG_FORMAT_F_BIT) |
-                  (ap_uint<32>(PNLK_L) << PNLK_CFG_FORMAT_LAYERS_BIT);
+                  (ap_uint<32>(PNLK_L) << PNLK_CFG_FORMAT_LAYERS_BIT) |
+                  (ap_uint<32>(PNLK_ARG_W) << PNLK_CFG_FORMAT_ARG_W_BIT);
     *cfg_dim_0 = PNLK_D0;
     *cfg_dim_1 = PNLK_DIM_OR_0(1);
     *cfg_dim_2 = PNLK_DIM_OR_0(2);

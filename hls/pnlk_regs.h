@@ -4,13 +4,14 @@
 
 #define PNLK_CORE_ID 0x504E4C4Bu
 #define PNLK_PROTO_MAJOR 1
-#define PNLK_PROTO_MINOR 0
+#define PNLK_PROTO_MINOR 1
 
 #define PNLK_LIMIT_ADDR_WIDTH 8  // AXI4-Lite address bits: a 256-byte register window
 #define PNLK_LIMIT_MAX_LAYERS 8  // most layers L a core can be built with
 #define PNLK_LIMIT_MIN_BITS 16  // narrowest word width W
 #define PNLK_LIMIT_MAX_BITS 32  // widest word width W (one stream word per value)
 #define PNLK_LIMIT_MAX_DIM 4096  // widest layer D_l (16-bit configuration fields; the exact integer model is sized for it)
+#define PNLK_LIMIT_MAX_ARG_BITS 32  // widest arg-max index of the FEATURES_ARGMAX reply (CFG_FORMAT.ARG_W; a core answers up to 2^ARG_W points)
 
 #define PNLK_REG_AP_CTRL 0x00  // HLS ap_ctrl_hs block control
 #define PNLK_AP_CTRL_AP_START_BIT 0
@@ -54,6 +55,8 @@
 #define PNLK_CFG_FORMAT_F_W 8
 #define PNLK_CFG_FORMAT_LAYERS_BIT 16
 #define PNLK_CFG_FORMAT_LAYERS_W 4
+#define PNLK_CFG_FORMAT_ARG_W_BIT 20
+#define PNLK_CFG_FORMAT_ARG_W_W 8
 #define PNLK_REG_CFG_DIM 0x68  // layer widths: CFG_DIM[l] = D_l for l = 0..L (D_0 = 3); 0 past L
 #define PNLK_REG_CFG_DIM_COUNT 9
 #define PNLK_REG_CFG_DIM_STRIDE 8
@@ -64,6 +67,7 @@
 #define PNLK_MODE_WEIGHTS 0
 #define PNLK_MODE_FEATURES 1
 #define PNLK_MODE_PROBE 2
+#define PNLK_MODE_FEATURES_ARGMAX 3
 
 #define PNLK_ACK_TAG_BIT 31
 #define PNLK_ACK_TAG_MASK 0x80000000u
@@ -78,6 +82,7 @@
 #define PNLK_ERR_ZERO_POINTS 3
 #define PNLK_ERR_BAD_MODE 4
 #define PNLK_ERR_NO_WEIGHTS 5
+#define PNLK_ERR_ARGMAX_RANGE 6
 
 #define PNLK_KIND_RTL 1  // handwritten RTL
 #define PNLK_KIND_HLS 2  // Vitis HLS

@@ -46,6 +46,7 @@ module pnlk_axil_regs (
     input  wire [7:0]           cfg_w,       // CFG_FORMAT fields
     input  wire [7:0]           cfg_f,
     input  wire [3:0]           cfg_layers,
+    input  wire [7:0]           cfg_arg_w,
     input  wire [32*(`PNLK_MAX_LAYERS+1)-1:0] cfg_dim,  // CFG_DIM[0..L_max]
     input  wire [32*`PNLK_MAX_LAYERS-1:0]     cfg_par,  // CFG_PAR[0..L_max-1]
     input  wire [7:0]           cfg_kind
@@ -231,6 +232,7 @@ always @(*) begin
             rmux[REG_CFG_FORMAT_W_BIT +: REG_CFG_FORMAT_W_W] = cfg_w;
             rmux[REG_CFG_FORMAT_F_BIT +: REG_CFG_FORMAT_F_W] = cfg_f;
             rmux[REG_CFG_FORMAT_LAYERS_BIT +: REG_CFG_FORMAT_LAYERS_W] = cfg_layers;
+            rmux[REG_CFG_FORMAT_ARG_W_BIT +: REG_CFG_FORMAT_ARG_W_W] = cfg_arg_w;
         end
         default: begin
             for (i = 0; i < REG_CFG_DIM_COUNT; i = i + 1) begin

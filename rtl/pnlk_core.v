@@ -15,7 +15,10 @@ module pnlk_core #(
                                                     16'd64, 16'd64, 16'd64, 16'd3},
     // multipliers B_1..B_8 per layer, 16 bits each, B_1 in the LSBs
     parameter [16*`PNLK_MAX_LAYERS-1:0] PAR = {16'd0, 16'd0, 16'd0, 16'd256, 16'd16, 16'd8,
-                                               16'd8, 16'd1}
+                                               16'd8, 16'd1},
+    // bits of the max-pool's arg-max index (mode FEATURES_ARGMAX takes up to 2^ARG_W points);
+    // 0 builds the core without the index reply
+    parameter ARG_W = 16
 ) (
     input  wire         ap_clk,
     input  wire         ap_rst_n,
@@ -93,6 +96,10 @@ localparam integer GL_M1_I = GL - 1;
 localparam integer BL_M1_I = BL - 1;
 localparam [IDX_W-1:0]  GL_M1 = GL_M1_I[IDX_W-1:0];
 localparam [LANE_W-1:0] BL_M1 = BL_M1_I[LANE_W-1:0];
+localparam AW = (ARG_W > 0) ? ARG_W : 1;     // index port width (1 when there is no index)
+// most points of an extraction with indices: 2^ARG_W (33 bits, so ARG_W = 32 has no limit)
+localparam [32:0]  ARG_LIMIT = (ARG_W >= 32) ? 33'h1_0000_0000 : (33'd1 << ARG_W);
+localparam [7:0]   ARG_BYTE = ARG_W[7:0];
 
 integer ci;
 initial begin
@@ -102,6 +109,10 @@ initial begin
     end
     if (dim(0) != 3) begin
         $error("pnlk_core: D_0 must be 3 (x, y, z), got %0d", dim(0));
+        $finish;
+    end
+    if (ARG_W < 0 || ARG_W > LIMIT_MAX_ARG_BITS) begin
+        $error("pnlk_core: ARG_W=%0d must be 0..%0d", ARG_W, LIMIT_MAX_ARG_BITS);
         $finish;
     end
     if (W < LIMIT_MIN_BITS || W > LIMIT_MAX_BITS) begin
@@ -149,11 +160,13 @@ localparam [7:0] F_BYTE = F[7:0];
 localparam [3:0] L_NIB  = L[3:0];
 
 localparam [3:0] S_IDLE = 4'd0, S_WLOAD = 4'd1, S_CLEAR = 4'd2, S_EXTRACT = 4'd3,
-                 S_DRAIN = 4'd4, S_OUT_ACK = 4'd5, S_OUT_FEAT = 4'd6, S_DONE = 4'd7;
+                 S_DRAIN = 4'd4, S_OUT_ACK = 4'd5, S_OUT_FEAT = 4'd6, S_DONE = 4'd7,
+                 S_OUT_IDX = 4'd8;
 
 reg [3:0] state_reg;
 reg       op_weights_reg;                    // the running operation is a weight upload
 reg       op_features_reg;                   // ... a feature extraction
+reg       op_argmax_reg;                     // ... one that also replies the arg-max indices
 wire      core_idle = (state_reg == S_IDLE);
 // ap_done in the last cycle of an operation, so ap_start is cleared before the core is idle
 assign    done_pulse = (state_reg == S_DONE);
@@ -193,6 +206,7 @@ pnlk_axil_regs u_regs (
     .cfg_w(W_BYTE),
     .cfg_f(F_BYTE),
     .cfg_layers(L_NIB),
+    .cfg_arg_w(ARG_BYTE),
     .cfg_dim(cfg_dim),
     .cfg_par(cfg_par),
     .cfg_kind(KIND_RTL)
@@ -297,12 +311,15 @@ reg  [IDX_W-1:0] clear_addr_reg;
 reg  [IDX_W-1:0] out_g_reg;
 reg  [LANE_W-1:0] out_lane_reg;
 wire [BL*W-1:0]  pool_rd;
+wire [BL*AW-1:0] pool_rd_index;
+reg  [31:0]      pts_out_reg;                // points that have left the last layer
 
 pnlk_maxpool #(
     .W(W),
     .B(BL),
     .G(GL),
-    .IDX_W(IDX_W)
+    .IDX_W(IDX_W),
+    .ARG_W(ARG_W)
 ) u_pool (
     .clk(ap_clk),
     .clear_en(state_reg == S_CLEAR),
@@ -310,8 +327,11 @@ pnlk_maxpool #(
     .upd_en(res_valid && weights_valid_reg),
     .upd_group(res_group),
     .upd_data(res_data),
+    // points leave the last layer in order, so the one emerging is number pts_out_reg
+    .upd_index(pts_out_reg[AW-1:0]),
     .rd_group(out_g_reg),
-    .rd_data(pool_rd)
+    .rd_data(pool_rd),
+    .rd_index(pool_rd_index)
 );
 
 // ------------------------------------------------------------------------------------------
@@ -321,7 +341,7 @@ reg  [31:0] n_reg;                           // points requested
 reg  [33:0] widx_reg;                        // input words accepted
 reg  [1:0]  k_reg;                           // coordinate within the point being loaded
 reg  [1:0]  credit_reg;                      // free input slots of layer 1
-reg  [31:0] pts_in_reg, pts_out_reg;
+reg  [31:0] pts_in_reg;
 reg  [31:0] crc_reg;
 reg  [3:0]  err_reg;
 reg  [63:0] cycles_reg;
@@ -352,6 +372,14 @@ assign m_axis_TKEEP  = 4'hF;
 assign m_axis_TSTRB  = 4'hF;
 
 wire [W-1:0] pool_word = pool_rd[out_lane_reg * W +: W];
+wire         out_last_word = (out_g_reg == GL_M1) && (out_lane_reg == BL_M1);
+
+// an index word: the arg-max as an unsigned number, zero-extended to 32 bits
+reg [31:0] index_word;
+always @(*) begin
+    index_word = 32'd0;
+    index_word[AW-1:0] = pool_rd_index[out_lane_reg * AW +: AW];
+end
 
 // the ack of a weight upload (regmap.json "ack"): tag, error code, low CRC bits
 reg [31:0] ack_word;
@@ -391,13 +419,16 @@ always @(posedge ap_clk) begin
                 n_reg <= num_points;
                 crc_reg <= 32'hFFFFFFFF;
                 op_weights_reg <= (mode == MODE_WEIGHTS);
-                op_features_reg <= (mode == MODE_FEATURES);
+                op_features_reg <= (mode == MODE_FEATURES) ||
+                                   (ARG_W > 0 && mode == MODE_FEATURES_ARGMAX);
+                op_argmax_reg <= (ARG_W > 0 && mode == MODE_FEATURES_ARGMAX);
                 if (mode == MODE_WEIGHTS) begin
                     weights_valid_reg <= 1'b0;
                     ld_layer_reg <= 4'd0;
                     load_start <= 1'b1;
                     state_reg <= S_WLOAD;
-                end else if (mode == MODE_FEATURES) begin
+                end else if (mode == MODE_FEATURES ||
+                             (ARG_W > 0 && mode == MODE_FEATURES_ARGMAX)) begin
                     flow_reset <= 1'b1;
                     clear_addr_reg <= {IDX_W{1'b0}};
                     k_reg <= 2'd0;
@@ -405,6 +436,8 @@ always @(posedge ap_clk) begin
                     pts_out_reg <= 32'd0;
                     if (num_points == 32'd0) begin
                         err_reg <= ERR_ZERO_POINTS;
+                    end else if (mode == MODE_FEATURES_ARGMAX && {1'b0, num_points} > ARG_LIMIT) begin
+                        err_reg <= ERR_ARGMAX_RANGE;   // reads nothing, like ZERO_POINTS
                     end else if (!weights_valid_reg) begin
                         err_reg <= ERR_NO_WEIGHTS;
                     end
@@ -449,7 +482,8 @@ always @(posedge ap_clk) begin
         end
         S_CLEAR: begin
             if (clear_addr_reg == GL_M1) begin
-                state_reg <= (n_reg == 32'd0) ? S_OUT_FEAT : S_EXTRACT;
+                state_reg <= (n_reg == 32'd0 || err_reg == ERR_ARGMAX_RANGE) ? S_OUT_FEAT
+                                                                              : S_EXTRACT;
                 out_g_reg <= {IDX_W{1'b0}};
                 out_lane_reg <= {LANE_W{1'b0}};
             end else begin
@@ -493,7 +527,29 @@ always @(posedge ap_clk) begin
             if (out_ready && !(out_valid_reg && out_last_reg)) begin
                 out_data_reg <= {{(32 - W){pool_word[W-1]}}, pool_word};
                 out_valid_reg <= 1'b1;
-                out_last_reg <= (out_g_reg == GL_M1) && (out_lane_reg == BL_M1);
+                out_last_reg <= out_last_word && !op_argmax_reg;
+                if (out_last_word && op_argmax_reg) begin
+                    // the K index words follow, read from the same groups again
+                    out_lane_reg <= {LANE_W{1'b0}};
+                    out_g_reg <= {IDX_W{1'b0}};
+                    state_reg <= S_OUT_IDX;
+                end else if (out_lane_reg == BL_M1) begin
+                    out_lane_reg <= {LANE_W{1'b0}};
+                    out_g_reg <= out_g_reg + 1'b1;
+                end else begin
+                    out_lane_reg <= out_lane_reg + 1'b1;
+                end
+            end
+            if (out_valid_reg && out_last_reg && m_axis_TREADY) begin
+                out_last_reg <= 1'b0;
+                state_reg <= S_DONE;
+            end
+        end
+        S_OUT_IDX: begin
+            if (out_ready && !(out_valid_reg && out_last_reg)) begin
+                out_data_reg <= index_word;
+                out_valid_reg <= 1'b1;
+                out_last_reg <= out_last_word;
                 if (out_lane_reg == BL_M1) begin
                     out_lane_reg <= {LANE_W{1'b0}};
                     out_g_reg <= out_g_reg + 1'b1;

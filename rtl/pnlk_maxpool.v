@@ -1,7 +1,11 @@
-// Streaming max-pool: K = G*B running maxima, updated one B-wide group result per cycle.
+// Streaming max-pool: K = G*B running maxima, updated one B-wide group result per cycle, and
+// (ARG_W > 0) the arg-max of each: the index of the first point that reached the maximum.
 //
 // Lane b holds neurons n = g*B + b at address g (distributed RAM: asynchronous read). The store
-// is cleared in G cycles before each extraction and read out as G words of B lanes.
+// is cleared in G cycles before each extraction and read out as G words of B lanes. A value
+// replaces the stored one only if it is strictly greater, so a later point that ties keeps the
+// earlier index, and a neuron that stays 0 keeps index 0 (the tie rule of docs/protocol.md).
+// The index store rides on the same write enable: it adds no cycle and no compare.
 `resetall
 `timescale 1ns / 1ps
 `default_nettype none
@@ -10,7 +14,9 @@ module pnlk_maxpool #(
     parameter W     = 32,                    // word width
     parameter B     = 256,                   // lanes (the last layer's parallelism)
     parameter G     = 4,                     // groups: K / B
-    parameter IDX_W = 16                     // width of group indices
+    parameter IDX_W = 16,                    // width of group indices
+    parameter ARG_W = 16,                    // bits of the arg-max index; 0 = no arg-max
+    parameter AW    = (ARG_W > 0) ? ARG_W : 1  // port width of the index (1 when unused)
 ) (
     input  wire                 clk,
 
@@ -20,9 +26,11 @@ module pnlk_maxpool #(
     input  wire                 upd_en,      // pool a group result
     input  wire [IDX_W-1:0]     upd_group,
     input  wire [B*W-1:0]       upd_data,
+    input  wire [AW-1:0]        upd_index,   // the point the group result belongs to
 
     input  wire [IDX_W-1:0]     rd_group,    // read a whole group (asynchronous)
-    output wire [B*W-1:0]       rd_data
+    output wire [B*W-1:0]       rd_data,
+    output wire [B*AW-1:0]      rd_index     // its arg-max indices (0 when ARG_W = 0)
 );
 
 localparam GA_W = $clog2(G > 1 ? G : 2);
@@ -33,17 +41,34 @@ generate
         reg [W-1:0] mem [0:G-1];
         wire [W-1:0] cur = mem[upd_group[GA_W-1:0]];
         wire [W-1:0] new_v = upd_data[b*W +: W];
-
         // values are ReLU outputs (>= 0), so an unsigned compare is the signed max
+        wire take = upd_en && new_v > cur;
+
         always @(posedge clk) begin
             if (clear_en) begin
                 mem[clear_addr[GA_W-1:0]] <= {W{1'b0}};
-            end else if (upd_en && new_v > cur) begin
+            end else if (take) begin
                 mem[upd_group[GA_W-1:0]] <= new_v;
             end
         end
 
         assign rd_data[b*W +: W] = mem[rd_group[GA_W-1:0]];
+
+        if (ARG_W > 0) begin : gen_arg
+            reg [AW-1:0] arg [0:G-1];
+
+            always @(posedge clk) begin
+                if (clear_en) begin
+                    arg[clear_addr[GA_W-1:0]] <= {AW{1'b0}};
+                end else if (take) begin
+                    arg[upd_group[GA_W-1:0]] <= upd_index;
+                end
+            end
+
+            assign rd_index[b*AW +: AW] = arg[rd_group[GA_W-1:0]];
+        end else begin : gen_no_arg
+            assign rd_index[b*AW +: AW] = {AW{1'b0}};
+        end
     end
 endgenerate
 

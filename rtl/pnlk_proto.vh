@@ -3,10 +3,12 @@
 localparam integer LIMIT_MIN_BITS = 16;  // narrowest word width W
 localparam integer LIMIT_MAX_BITS = 32;  // widest word width W (one stream word per value)
 localparam integer LIMIT_MAX_DIM = 4096;  // widest layer D_l (16-bit configuration fields; the exact integer model is sized for it)
+localparam integer LIMIT_MAX_ARG_BITS = 32;  // widest arg-max index of the FEATURES_ARGMAX reply (CFG_FORMAT.ARG_W; a core answers up to 2^ARG_W points)
 
 localparam [31:0] MODE_WEIGHTS = 32'd0;
 localparam [31:0] MODE_FEATURES = 32'd1;
 localparam [31:0] MODE_PROBE = 32'd2;
+localparam [31:0] MODE_FEATURES_ARGMAX = 32'd3;
 
 localparam integer ACK_TAG_BIT = 31;
 localparam integer ACK_ERR_BIT = 28;
@@ -20,6 +22,7 @@ localparam [3:0] ERR_MISSING_TLAST = 4'd2;
 localparam [3:0] ERR_ZERO_POINTS = 4'd3;
 localparam [3:0] ERR_BAD_MODE = 4'd4;
 localparam [3:0] ERR_NO_WEIGHTS = 4'd5;
+localparam [3:0] ERR_ARGMAX_RANGE = 4'd6;
 
 localparam [7:0] KIND_RTL = 8'd1;  // handwritten RTL
 localparam [7:0] KIND_HLS = 8'd2;  // Vitis HLS

@@ -2,7 +2,7 @@
 
 localparam [31:0] REG_CORE_ID_VALUE = 32'h504E4C4B;
 localparam [7:0] REG_PROTO_MAJOR = 8'd1;
-localparam [7:0] REG_PROTO_MINOR = 8'd0;
+localparam [7:0] REG_PROTO_MINOR = 8'd1;
 
 localparam [7:0] REG_AP_CTRL = 8'h00;  // HLS ap_ctrl_hs block control
 localparam integer REG_AP_CTRL_AP_START_BIT = 0;
@@ -46,6 +46,8 @@ localparam integer REG_CFG_FORMAT_F_BIT = 8;
 localparam integer REG_CFG_FORMAT_F_W = 8;
 localparam integer REG_CFG_FORMAT_LAYERS_BIT = 16;
 localparam integer REG_CFG_FORMAT_LAYERS_W = 4;
+localparam integer REG_CFG_FORMAT_ARG_W_BIT = 20;
+localparam integer REG_CFG_FORMAT_ARG_W_W = 8;
 localparam [7:0] REG_CFG_DIM = 8'h68;  // layer widths: CFG_DIM[l] = D_l for l = 0..L (D_0 = 3); 0 past L
 localparam integer REG_CFG_DIM_COUNT = 9;
 localparam [7:0] REG_CFG_DIM_STRIDE = 8'd8;

@@ -406,6 +406,92 @@ async def bad_framing(dut):
 
 
 # ------------------------------------------------------------------------------------------
+# the arg-max reply (mode FEATURES_ARGMAX): features, then the index of each feature's point
+
+
+async def extract_argmax(tb: CoreBench, words: np.ndarray, n: int, **kw):
+    kw.setdefault("timeout_cycles", CORE.watchdog_cycles(CORE.extraction_cycles(n, argmax=True)))
+    return await tb.operation(protocol.MODE_FEATURES_ARGMAX, words, num_points=n,
+                              reply_words=2 * K, chunk=kw.pop("chunk", 3), **kw)
+
+
+async def check_argmax(tb: CoreBench, pq: np.ndarray, **kw) -> dict:
+    """One extraction with indices of integer points: both halves bit-exact with pnlk.quant."""
+    n = len(pq)
+    want_phi, want_idx = QNET.forward_int_argmax(pq)
+    reply, st = await extract_argmax(tb, protocol.pack_points(pq, CORE.bits), n, **kw)
+    assert st["err"] == 0 and st["points"] == n, f"N={n}: {st}"
+    phi, idx = protocol.unpack_argmax(reply, K, CORE.bits, n)
+    bad = np.flatnonzero(phi != want_phi)
+    assert bad.size == 0, f"N={n}: {bad.size} feature words differ, first at {bad[0]}"
+    bad = np.flatnonzero(idx != want_idx)
+    assert bad.size == 0, (f"N={n}: {bad.size} of {K} arg-max words differ from pnlk.quant, first "
+                           f"at feature {bad[0]}: core {idx[bad[0]]} != model {want_idx[bad[0]]}")
+    return {"status": st, "idx": idx}
+
+
+@cocotb.test(timeout_time=TEST_TIMEOUT_MS, timeout_unit="ms", skip=CORE is None or not CORE.has_argmax)
+async def argmax_bit_exact(dut):
+    """Indices equal pnlk.quant's, with the tie rule (first point at the maximum) exercised by
+    repeated points; the reply costs K cycles more than mode 1 and nothing per point."""
+    tb = await fresh(dut)
+    rng = np.random.default_rng(CFG.get("seed", 0) + 31)
+    assert tb.field("CFG_FORMAT", "ARG_W", await tb.read("CFG_FORMAT")) == CORE.argmax_bits
+    for n in (1, 2, 7, 33):
+        await check_argmax(tb, QNET.quantize_points(cloud(rng, n))[0])
+    # ties: the same points again later in the frame, and a duplicate next to its original
+    base = QNET.quantize_points(cloud(rng, 9))[0]
+    tied = np.concatenate([base, base[[4, 4, 0]], base])
+    res = await check_argmax(tb, tied)
+    assert res["idx"].max() < len(base), "a tie must keep the earlier point"
+    # stalls on both streams change nothing but the timing
+    tb.source.set_pause_generator(itertools.cycle([1, 0, 0, 1, 0]))
+    tb.sink.set_pause_generator(itertools.cycle([0, 1, 1, 0, 0, 0, 1]))
+    await check_argmax(tb, QNET.quantize_points(cloud(rng, 12))[0], chunk=None)
+    for end in (tb.source, tb.sink):
+        end.clear_pause_generator()
+        end.pause = False                  # clearing the generator leaves its last value
+    # the cost of the indices: the same cloud in mode 1 and in mode 3
+    pq = QNET.quantize_points(cloud(rng, 24))[0]
+    words = protocol.pack_points(pq, CORE.bits)
+    _, st1 = await tb.extract(words, len(pq), K, timeout_cycles=extraction_timeout(len(pq)))
+    res = await check_argmax(tb, pq)
+    key = "cycles" if st1["cycles"] else "sim_cycles"
+    extra = res["status"][key] - st1[key]
+    record("argmax_extra_cycles", extra)
+    if await core_kind(tb) == 1:
+        assert extra == K, f"the index reply costs {extra} cycles, expected K = {K}"
+
+
+@cocotb.test(timeout_time=TEST_TIMEOUT_MS, timeout_unit="ms", skip=CORE is None or not CORE.has_argmax)
+async def argmax_errors(dut):
+    """Mode FEATURES_ARGMAX under the framing and range errors: always 2K reply words."""
+    tb = await fresh(dut, upload=False)
+    pq = QNET.quantize_points(cloud(np.random.default_rng(41), 5))[0]
+    words = protocol.pack_points(pq, CORE.bits)
+    reply, st = await extract_argmax(tb, words, 5)
+    assert st["err_name"] == "NO_WEIGHTS" and st["words"] == 15 and len(reply) == 2 * K
+    assert not np.any(reply), "without weights the reply is 2K zeros"
+    await fresh_upload(tb)
+    reply, st = await extract_argmax(tb, np.zeros(0, dtype=np.uint32), 0)
+    assert st["err_name"] == "ZERO_POINTS" and st["words"] == 0 and not np.any(reply)
+    if CORE.argmax_bits < 32:
+        # more points than the index holds: nothing is read (the frame is flushed), 2K zeros
+        over = CORE.max_argmax_points + 1
+        reply, st = await extract_argmax(tb, words, over, timeout_cycles=extraction_timeout(5))
+        assert st["err_name"] == "ARGMAX_RANGE" and st["words"] == 0 and st["points"] == 0, st
+        assert len(reply) == 2 * K and not np.any(reply)
+    # early TLAST inside point 3: points 0..2 pooled, their indices
+    reply, st = await extract_argmax(tb, words[:10], 5)
+    assert st["err_name"] == "EARLY_TLAST" and st["points"] == 3, st
+    phi, idx = protocol.unpack_argmax(reply, K, CORE.bits, 3)
+    want_phi, want_idx = QNET.forward_int_argmax(pq[:3])
+    assert np.array_equal(phi, want_phi) and np.array_equal(idx, want_idx)
+    # and an extraction after all of that
+    await check_argmax(tb, pq)
+
+
+# ------------------------------------------------------------------------------------------
 # performance
 
 

@@ -266,6 +266,82 @@ def test_feature_framing(small, rng):
     assert {x.regs["WEIGHT_CRC"] for x in r} == {protocol.crc32_words(frame)}
 
 
+def _assert_argmax(res, qnet, pq, err="OK"):
+    """The 2K-word reply of mode FEATURES_ARGMAX equals pnlk.quant's feature and arg-max."""
+    k = qnet.feature_dim
+    assert res.err_name == err, f"STATUS.ERR is ERR_{res.err_name}, expected ERR_{err}"
+    assert len(res.reply) == 2 * k and res.reply_last == (2 * k - 1,) and res.keep_ok
+    phi, idx = protocol.unpack_argmax(res.reply, k, qnet.fmt.bits, max(len(pq), 1))
+    want_phi, want_idx = qnet.forward_int_argmax(pq)
+    assert np.array_equal(phi, want_phi)
+    bad = np.flatnonzero(idx != want_idx)
+    assert bad.size == 0, (f"{bad.size} of {k} arg-max words differ, first at {bad[0]}: core "
+                           f"{idx[bad[0]]}, pnlk.quant {want_idx[bad[0]]}")
+    return idx
+
+
+@pytest.mark.parametrize("widths,bits", [(REVISITED, 16), (PAPER, 32)], ids=["3layer-W16", "5layer-W32"])
+def test_argmax_bit_exact(csim, widths, bits, rng):
+    """Mode FEATURES_ARGMAX: the same feature, then the index of each feature's first maximum,
+    bit-exact with pnlk.quant, repeated points (ties) included."""
+    qnet = _qnet(widths, bits, seed=bits + 1)
+    arg = protocol.MODE_FEATURES_ARGMAX
+    pq, cloud = _cloud(qnet, rng, 9 if bits == 32 else 40)
+    tied = np.concatenate([pq, pq[[3, 3, 0]], pq])
+    run = csim(hls_config(widths, bits)).run([
+        Op.upload(protocol.pack_weights(qnet)),
+        Op(arg, len(pq), cloud),
+        Op(arg, len(tied), protocol.pack_points(tied, bits)),
+        Op.extract(cloud),                                      # mode 1 still K words
+    ])
+    _assert_clean(run)
+    _assert_argmax(run.results[1], qnet, pq)
+    idx = _assert_argmax(run.results[2], qnet, tied)
+    assert idx.max() < len(pq), "ties keep the earlier point"
+    _assert_feature(run.results[3], qnet.forward_int(pq), bits, points=len(pq))
+
+
+def test_argmax_framing_and_range(small, rng):
+    build, qnet, frame = small
+    k = qnet.feature_dim
+    arg = protocol.MODE_FEATURES_ARGMAX
+    pq, cloud = _cloud(qnet, rng, 5)
+    over = SMALL_CFG.max_argmax_points + 1
+    run = build.run([
+        Op(arg, 5, cloud),                                      # 0 no weights
+        Op.upload(frame),                                       # 1
+        Op(arg, 5, cloud, tlast_at=8),                          # 2 TLAST ending point 2
+        Op(arg, 0, cloud),                                      # 3 N = 0
+        Op(arg, over, cloud),                                   # 4 more points than the index holds
+        Op(arg, 5, cloud),                                      # 5 back to normal
+    ])
+    _assert_clean(run)
+    r = run.results
+    assert r[0].err_name == "NO_WEIGHTS" and len(r[0].reply) == 2 * k and not r[0].reply.any()
+    assert r[0].consumed == len(cloud)
+    _assert_argmax(r[2], qnet, pq[:3], err="EARLY_TLAST")
+    assert r[3].err_name == "ZERO_POINTS" and len(r[3].reply) == 2 * k and r[3].consumed == 0
+    assert r[4].err_name == "ARGMAX_RANGE" and len(r[4].reply) == 2 * k and not r[4].reply.any()
+    assert r[4].consumed == 0 and r[4].regs["POINTS"] == 0
+    _assert_argmax(r[5], qnet, pq)
+
+
+def test_core_without_the_index_reply(csim, rng):
+    """argmax_bits = 0: CFG_FORMAT.ARG_W reads 0 and mode FEATURES_ARGMAX is a bad mode."""
+    import dataclasses
+
+    cfg = dataclasses.replace(hls_config((3, 8, 16), 16, par=(1, 4)), argmax_bits=0)
+    qnet = _qnet(cfg.widths, 16, seed=2)
+    pq, cloud = _cloud(qnet, rng, 3)
+    run = csim(cfg).run([Op.upload(protocol.pack_weights(qnet)),
+                         Op(protocol.MODE_FEATURES_ARGMAX, 3, cloud), Op.extract(cloud)])
+    _assert_clean(run)
+    bad = run.results[1]
+    assert RM["CFG_FORMAT"].field("ARG_W").get(bad.regs["CFG_FORMAT"]) == 0
+    assert bad.err_name == "BAD_MODE" and len(bad.reply) == 0 and bad.consumed == 0
+    _assert_feature(run.results[2], qnet.forward_int(pq), 16, points=3)
+
+
 def test_state_survives_between_runs_only_within_one_core(small, rng):
     """Each run() is a fresh core (a reset): extraction before any upload has no weights."""
     build, qnet, _ = small
@@ -304,6 +380,7 @@ def test_identification_registers(csim, cfg):
     assert fmt.field("W").get(regs["CFG_FORMAT"]) == cfg.bits
     assert fmt.field("F").get(regs["CFG_FORMAT"]) == cfg.frac
     assert fmt.field("LAYERS").get(regs["CFG_FORMAT"]) == cfg.num_layers
+    assert fmt.field("ARG_W").get(regs["CFG_FORMAT"]) == cfg.argmax_bits == 16
     assert regs["CFG_DIM"] == list(cfg.widths) + [0] * (9 - len(cfg.widths))
     assert regs["CFG_PAR"] == list(cfg.par) + [0] * (8 - len(cfg.par))
     assert regs["CYCLES_LO"] == regs["CYCLES_HI"] == 0  # not implemented by the HLS core

@@ -63,6 +63,29 @@ def test_rtl_backend_is_bit_exact_and_reused(rtl16, small_weights, rng):
     assert (info.widths, info.config.par, info.bits, info.kind) == (SMALL, (1, 2, 4), 16, 1)
 
 
+def test_argmax_reply_on_the_rtl_backend(rtl16, small_weights, rng):
+    """The driver's index reply (mode FEATURES_ARGMAX): bit-exact with pnlk.quant, K more
+    cycles, the range refused before the core is started, and the analytic Jacobian on it."""
+    fixed = backends.create("fixed", small_weights, bits=16)
+    pts = rng.uniform(-1, 1, (40, 3))
+    pts[30:] = pts[:10]                                     # ties: the earlier copy must win
+    assert rtl16.has_argmax and rtl16.driver.info.config.argmax_bits == 16
+    phi, idx = rtl16.features_raw_argmax(pts)
+    want_phi, want_idx = fixed.features_raw_argmax(pts)
+    assert np.array_equal(phi, want_phi) and np.array_equal(idx, want_idx) and idx.max() < 30
+    with_idx = rtl16.last_cycles
+    rtl16.features_raw(pts)
+    assert with_idx - rtl16.last_cycles == SMALL[-1], "the index reply costs K cycles"
+    with pytest.raises(DeviceError, match="at most 65536 points"):
+        rtl16.driver.extract_argmax(np.zeros((65537, 3), dtype=np.int64))
+    from pnlk.registration import PointNetLK
+
+    src = pts @ np.array([[0.98, -0.2, 0], [0.2, 0.98, 0], [0, 0, 1]]).T
+    r_rtl = PointNetLK(rtl16, jacobian="analytic", max_iter=3).register(pts, src)
+    r_fix = PointNetLK(fixed, jacobian="analytic", max_iter=3).register(pts, src)
+    assert r_rtl.template_calls == 1 and np.array_equal(r_rtl.transform, r_fix.transform)
+
+
 def test_one_client_method_per_server_request():
     """sim/pnlk_server.py's table of handlers and the client's methods name the same requests
     (a simulator that disagrees is also refused at start-up)."""

@@ -27,6 +27,8 @@ TB_TESTS = [
     "features_with_backpressure",
     "no_weights_and_zero_points",
     "bad_framing",
+    "argmax_bit_exact",
+    "argmax_errors",
     "throughput",
 ]
 

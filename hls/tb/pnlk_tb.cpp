@@ -252,8 +252,12 @@ int64_t floor_shift(__int128 acc, int f) {
     return (int64_t)q;
 }
 
-std::vector<int64_t> reference(const Net& net, const std::vector<int64_t>& pts, size_t npts) {
+// The feature of the first npts points, and in `arg` (if given) the arg-max: per feature the
+// first point that reached the maximum (0 if the feature stayed 0), the cores' tie rule.
+std::vector<int64_t> reference(const Net& net, const std::vector<int64_t>& pts, size_t npts,
+                               std::vector<uint32_t>* arg = nullptr) {
     std::vector<int64_t> phi(K, 0);
+    if (arg) arg->assign(K, 0);
     for (size_t p = 0; p < npts; p++) {
         std::vector<int64_t> x(pts.begin() + 3 * p, pts.begin() + 3 * p + 3);
         for (int l = 0; l < L; l++) {
@@ -267,8 +271,12 @@ std::vector<int64_t> reference(const Net& net, const std::vector<int64_t>& pts, 
             }
             x = y;
         }
-        for (int i = 0; i < K; i++)
-            if (x[i] > phi[i]) phi[i] = x[i];
+        for (int i = 0; i < K; i++) {
+            if (x[i] > phi[i]) {
+                phi[i] = x[i];
+                if (arg) (*arg)[i] = (uint32_t)p;
+            }
+        }
     }
     return phi;
 }
@@ -293,6 +301,16 @@ void check_feature(const Result& r, const std::vector<int64_t>& want, const char
     bool ok = r.reply.size() == (size_t)K && r.reply_last.size() == 1 &&
               r.reply_last[0] == (size_t)K - 1 && r.keep_ok;
     for (int i = 0; ok && i < K; i++) ok = r.reply[i] == to_word(want[i]);
+    check(ok, what);
+}
+
+// The reply of mode FEATURES_ARGMAX: K feature words, then K index words, TLAST on the last.
+void check_feature_index(const Result& r, const std::vector<int64_t>& want,
+                         const std::vector<uint32_t>& want_arg, const char* what) {
+    bool ok = r.reply.size() == (size_t)2 * K && r.reply_last.size() == 1 &&
+              r.reply_last[0] == (size_t)2 * K - 1 && r.keep_ok;
+    for (int i = 0; ok && i < K; i++) ok = r.reply[i] == to_word(want[i]);
+    for (int i = 0; ok && i < K; i++) ok = r.reply[K + i] == want_arg[i];
     check(ok, what);
 }
 
@@ -326,7 +344,8 @@ int cmd_selftest(int npts, uint64_t seed) {
     check(((r.regs.version >> PNLK_VERSION_KIND_BIT) & 0xFF) == PNLK_KIND_HLS &&
               ((r.regs.version >> PNLK_VERSION_MAJOR_BIT) & 0xFF) == PNLK_PROTO_MAJOR,
           "VERSION");
-    check(r.regs.cfg_format == (uint32_t)(W | (F << 8) | (L << 16)), "CFG_FORMAT");
+    check(r.regs.cfg_format == (uint32_t)(W | (F << 8) | (L << 16) | (PNLK_ARG_W << 20)),
+          "CFG_FORMAT");
     for (int l = 0; l <= 8; l++) check(r.regs.dim[l] == (uint32_t)(l <= L ? DIMS[l] : 0), "CFG_DIM");
 
     // A short upload: EARLY_TLAST, CRC of the accepted words, no valid weights.
@@ -380,6 +399,38 @@ int cmd_selftest(int npts, uint64_t seed) {
     r = run_op(7, npts, cloud, last);
     check(r.reply.empty() && r.consumed == 0 && err_of(r) == PNLK_ERR_BAD_MODE && weights_valid(r),
           "bad mode: no traffic, ERR_BAD_MODE, weights kept");
+
+    // The arg-max reply: the same feature, then the index of the first point at each maximum.
+    std::vector<uint32_t> want_arg;
+    const std::vector<int64_t> want_phi = reference(net, pts, npts, &want_arg);
+    r = run_op(PNLK_MODE_FEATURES_ARGMAX, npts, cloud, last);
+    if (PNLK_ARG_W > 0) {
+        check_feature_index(r, want_phi, want_arg, "arg-max: feature and indices bit-exact");
+        check(err_of(r) == PNLK_ERR_OK && r.regs.points == (uint32_t)npts, "arg-max: ERR_OK");
+        // The cloud twice: every maximum is reached first in the first copy (the tie rule).
+        std::vector<int64_t> twice(pts);
+        twice.insert(twice.end(), pts.begin(), pts.end());
+        std::vector<uint32_t> cloud2(cloud);
+        cloud2.insert(cloud2.end(), cloud.begin(), cloud.end());
+        std::vector<uint32_t> arg2;
+        const std::vector<int64_t> phi2 = reference(net, twice, 2 * npts, &arg2);
+        r = run_op(PNLK_MODE_FEATURES_ARGMAX, 2 * npts, cloud2, (long)cloud2.size() - 1);
+        check_feature_index(r, phi2, arg2, "arg-max of a repeated cloud: the first copy wins");
+        bool first = true;
+        for (int i = 0; i < K; i++) first = first && arg2[i] < (uint32_t)npts;
+        check(first, "arg-max reference: ties keep the earlier point");
+        if (PNLK_ARG_W < 32) {  // more points than the index holds: nothing read, 2K zeros
+            const uint32_t over = (uint32_t)((uint64_t(1) << PNLK_ARG_W) + 1);
+            r = run_op(PNLK_MODE_FEATURES_ARGMAX, over, cloud, last);
+            check_feature_index(r, std::vector<int64_t>(K, 0), std::vector<uint32_t>(K, 0),
+                                "arg-max range: 2K zeros");
+            check(err_of(r) == PNLK_ERR_ARGMAX_RANGE && r.consumed == 0,
+                  "arg-max range: ERR_ARGMAX_RANGE, nothing read");
+        }
+    } else {
+        check(r.reply.empty() && r.consumed == 0 && err_of(r) == PNLK_ERR_BAD_MODE,
+              "no index reply in this build: FEATURES_ARGMAX is a bad mode");
+    }
 
     // Back to back after all of that, without a new upload.
     r = run_op(1, npts, cloud, last);

@@ -16,6 +16,7 @@ class DeviceBackend(Backend):
 
     ``cycles`` counts the core cycles of all extractions, ``last_cycles`` those of the last one
     (the core's own CYCLES counter); ``device_wall_s`` the wall time spent waiting for the core.
+    ``features_argmax`` uses the core's index reply (mode FEATURES_ARGMAX) where it has one.
     """
 
     integer = True
@@ -46,13 +47,23 @@ class DeviceBackend(Backend):
     def connected(self) -> bool:
         raise NotImplementedError
 
+    @property
+    def has_argmax(self) -> bool:
+        return self.driver is not None and self.driver.has_argmax
+
     def _features_raw(self, points) -> np.ndarray:
+        return self._on_core(self.driver.extract, points)
+
+    def _features_raw_argmax(self, points):
+        return self._on_core(self.driver.extract_argmax, points)
+
+    def _on_core(self, op, points):
         if not self.connected:
             raise InputError(f"the {self.name} backend is closed")
         pq, _ = self.qnet.quantize_points(points)
         t0 = time.perf_counter()
-        phi = self.driver.extract(pq)
+        out = op(pq)
         self.device_wall_s += time.perf_counter() - t0
         self.last_cycles = self.driver.last_cycles
         self.cycles += self.last_cycles
-        return phi
+        return out

@@ -36,6 +36,10 @@ class CoreConfig:
     The rules, the same for the RTL and the HLS core: 1 <= L <= max_layers; every D_l >= 1 and at
     most max_dim; B_l divides D_l; and a hidden layer (l < L) has B_l <= D_{l-1}, because its
     B results leave one per cycle while the next group reads its D_{l-1} inputs.
+
+    ``argmax_bits``: bits of the max-pool's arg-max index (the FEATURES_ARGMAX reply, which the
+    analytic Jacobian uses), so an extraction with indices takes up to 2**argmax_bits points; 0
+    builds a core without it. 0 <= argmax_bits <= max_arg_bits.
     """
 
     name: str
@@ -44,6 +48,7 @@ class CoreConfig:
     bits: int = 32
     frac: int | None = None
     description: str = ""
+    argmax_bits: int = 16
 
     def __post_init__(self) -> None:
         rm = regmap()
@@ -66,6 +71,11 @@ class CoreConfig:
             if l < len(par) and b > d_in:
                 raise InputError(f"{self.name}: hidden layer {l}: B={b} may not exceed "
                                  f"D_{l - 1}={d_in}")
+        arg = self.argmax_bits
+        if isinstance(arg, bool) or not isinstance(arg, int) or \
+                not 0 <= arg <= rm.limit("max_arg_bits"):
+            raise InputError(f"{self.name}: argmax_bits must be an integer 0.."
+                             f"{rm.limit('max_arg_bits')}, got {arg!r}")
         object.__setattr__(self, "widths", widths)
         object.__setattr__(self, "par", par)
         object.__setattr__(self, "bits", fmt.bits)
@@ -104,12 +114,23 @@ class CoreConfig:
     def slug(self) -> str:
         """A name made of the configuration itself (build directories, file names)."""
         return (f"w{self.bits}f{self.frac}_" + "-".join(map(str, self.widths)) + "_b"
-                + "-".join(map(str, self.par)))
+                + "-".join(map(str, self.par))
+                + (f"_a{self.argmax_bits}" if self.argmax_bits != 16 else ""))
+
+    @property
+    def has_argmax(self) -> bool:
+        """Whether the core answers FEATURES_ARGMAX (the index reply of the analytic Jacobian)."""
+        return self.argmax_bits > 0
+
+    @property
+    def max_argmax_points(self) -> int:
+        """The most points of an extraction with indices: 2**argmax_bits (0 without the reply)."""
+        return (1 << self.argmax_bits) if self.argmax_bits else 0
 
     def same_core(self, other: "CoreConfig") -> bool:
         """Whether ``other`` describes the same hardware (names and descriptions aside)."""
-        return (self.widths, self.par, self.bits, self.frac) == \
-            (other.widths, other.par, other.bits, other.frac)
+        return (self.widths, self.par, self.bits, self.frac, self.argmax_bits) == \
+            (other.widths, other.par, other.bits, other.frac, other.argmax_bits)
 
     def fits(self, widths, fmt: FixedPoint) -> bool:
         """Whether a model of ``widths`` quantized to ``fmt`` runs on this core."""
@@ -131,11 +152,13 @@ class CoreConfig:
         """MACs per point / (cycles per point * multipliers)."""
         return self.macs_per_point / (cycles_per_point * self.multipliers)
 
-    def extraction_cycles(self, num_points: int) -> int:
+    def extraction_cycles(self, num_points: int, argmax: bool = False) -> int:
         """Model of one extraction of ``num_points`` points: N intervals, the pipeline's fill,
-        and the K reply words (docs/core.md compares it with measured counts)."""
+        and the K reply words, or 2K with the arg-max indices (docs/core.md compares it with
+        measured counts)."""
         interval = self.ideal_interval
-        return int(num_points) * interval + sum(self.stage_cycles()) - interval + self.feature_dim
+        return (int(num_points) * interval + sum(self.stage_cycles()) - interval
+                + self.feature_dim * (2 if argmax else 1))
 
     def upload_cycles(self) -> int:
         """Model of a weight upload: one word per cycle, and the ack."""
@@ -161,6 +184,7 @@ class CoreConfig:
             "L": str(self.num_layers),
             "DIMS": f"{16 * (ml + 1)}'h" + "".join(f"{d:04X}" for d in reversed(dims)),
             "PAR": f"{16 * ml}'h" + "".join(f"{b:04X}" for b in reversed(par)),
+            "ARG_W": str(self.argmax_bits),
         }
 
     def hls_defines(self) -> list[str]:
@@ -168,6 +192,7 @@ class CoreConfig:
         d = [f"-DPNLK_W={self.bits}", f"-DPNLK_F={self.frac}", f"-DPNLK_L={self.num_layers}"]
         d += [f"-DPNLK_D{l}={w}" for l, w in enumerate(self.widths[1:], start=1)]
         d += [f"-DPNLK_B{l}={b}" for l, b in enumerate(self.par, start=1)]
+        d.append(f"-DPNLK_ARG_W={self.argmax_bits}")
         return d
 
     def tcl(self) -> str:
@@ -178,7 +203,7 @@ class CoreConfig:
             "name": self.name, "slug": self.slug, "W": str(self.bits), "F": str(self.frac),
             "L": str(self.num_layers), "dims": " ".join(map(str, self.widths)),
             "par": " ".join(map(str, self.par)), "defines": " ".join(self.hls_defines()),
-            "rtl_dims": params["DIMS"], "rtl_par": params["PAR"],
+            "rtl_dims": params["DIMS"], "rtl_par": params["PAR"], "arg_w": str(self.argmax_bits),
         }
         body = " \\\n    ".join(f"{k} {{{v}}}" for k, v in items.items())
         return (f"# pnlk core configuration {self.name}: written by `pnlk config`, read by "

@@ -105,7 +105,8 @@ class CoreDriver:
         try:
             config = CoreConfig("core", widths, par, self._field("CFG_FORMAT", "W", fmt),
                                 self._field("CFG_FORMAT", "F", fmt),
-                                description="read from the core's configuration registers")
+                                description="read from the core's configuration registers",
+                                argmax_bits=self._field("CFG_FORMAT", "ARG_W", fmt))
         except InputError as e:
             raise DeviceError(f"the core's configuration registers describe no valid core: {e}") \
                 from None
@@ -190,8 +191,29 @@ class CoreDriver:
             raise DeviceError("weight upload: the ack is right but STATUS.WEIGHTS_VALID is 0")
         self.weights_loaded = True
 
+    @property
+    def has_argmax(self) -> bool:
+        """Whether the core answers mode FEATURES_ARGMAX (CFG_FORMAT.ARG_W > 0)."""
+        return self.info.config.has_argmax
+
     def extract(self, points_q: np.ndarray) -> np.ndarray:
         """Integer global feature (K,) int64 of integer points (N, 3)."""
+        return self._extract(points_q, argmax=False)
+
+    def extract_argmax(self, points_q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Integer global feature (K,) and the max-pool's arg-max (K,), int64, in one extraction
+        (mode FEATURES_ARGMAX: K more reply words)."""
+        cfg = self.info.config
+        if not cfg.has_argmax:
+            raise DeviceError("this core was built without the arg-max reply (CFG_FORMAT.ARG_W = "
+                              "0); use a finite-difference Jacobian or rebuild it with argmax_bits")
+        n = int(points_q.shape[0])
+        if n > cfg.max_argmax_points:
+            raise DeviceError(f"extraction with arg-max of {n} points: this core's index has "
+                              f"{cfg.argmax_bits} bits, so at most {cfg.max_argmax_points} points")
+        return self._extract(points_q, argmax=True)
+
+    def _extract(self, points_q: np.ndarray, argmax: bool):
         if not self.weights_loaded:
             raise DeviceError("feature extraction before a successful weight upload")
         n = int(points_q.shape[0])
@@ -199,12 +221,16 @@ class CoreDriver:
             raise DeviceError("feature extraction needs at least one point")
         words = protocol.pack_points(points_q, self.info.bits)
         k = self.info.feature_dim
-        reply = self._operation(protocol.MODE_FEATURES, words, n, k, f"extraction of {n} points",
-                                self.info.config.extraction_cycles(n))
+        mode = protocol.MODE_FEATURES_ARGMAX if argmax else protocol.MODE_FEATURES
+        reply = self._operation(mode, words, n, 2 * k if argmax else k,
+                                f"extraction of {n} points" + (" with arg-max" if argmax else ""),
+                                self.info.config.extraction_cycles(n, argmax=argmax))
         st = self.last_status
         if st["err"]:
             raise DeviceError(f"extraction of {n} points failed: the core reported "
                               f"ERR_{st['err_name']} ({self.rm.error_doc(st['err'])})")
         if st["points"] != n:
             raise DeviceError(f"extraction of {n} points: the core pooled {st['points']}")
+        if argmax:
+            return protocol.unpack_argmax(reply, k, self.info.bits, n)
         return protocol.unpack_features(reply, k, self.info.bits)

@@ -6,6 +6,8 @@ Every word carries one W-bit two's-complement value sign-extended to 32 bits.
   TLAST on the last word. Reply: one ack word (see :func:`expected_ack`).
 * mode 1, feature extraction of N points: x0 y0 z0 x1 ... (3N words), TLAST on the last.
   Reply: K words of the global feature, TLAST on the last.
+* mode 3, the same with the max-pool's arg-max: K feature words, then K index words (unsigned,
+  zero-extended: the first point that reached each feature's maximum), TLAST on the last.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ _RM = regmap()
 MODE_WEIGHTS = _RM.mode("WEIGHTS")
 MODE_FEATURES = _RM.mode("FEATURES")
 MODE_PROBE = _RM.mode("PROBE")
+MODE_FEATURES_ARGMAX = _RM.mode("FEATURES_ARGMAX")
 
 #: The ack word (regmap.json "ack"): TAG always set, so the ack is never 0; ERR the error code;
 #: CRC the low bits of the CRC-32 of the accepted words.
@@ -109,6 +112,23 @@ def unpack_features(words: np.ndarray, dim: int, bits: int) -> np.ndarray:
     if (v < 0).any():
         raise DeviceError("feature reply holds negative values: features are ReLU outputs >= 0")
     return v
+
+
+def unpack_argmax(words: np.ndarray, dim: int, bits: int,
+                  num_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """The 2K-word reply of mode 3 -> (features (K,), arg-max indices (K,)), int64.
+
+    Every index must name one of the ``num_points`` points; the index words are unsigned."""
+    if len(words) != 2 * dim:
+        raise DeviceError(f"expected a {2 * dim}-word feature and arg-max reply, got "
+                          f"{len(words)} words")
+    phi = unpack_features(words[:dim], dim, bits)
+    idx = np.asarray(words[dim:], dtype=np.uint32).astype(np.int64)
+    if idx.size and idx.max() >= num_points:
+        i = int(np.argmax(idx))
+        raise DeviceError(f"arg-max word {i} = {int(idx[i])} names no point of {num_points}: "
+                          "the reply is corrupt")
+    return phi, idx
 
 
 def crc32_words(words: np.ndarray) -> int:

@@ -72,6 +72,10 @@ def format_summary(config: CoreConfig, results: Results, figures: dict) -> str:
                      f"{100 * figures['utilization']:.1f}% of {config.multipliers}")
         lines.append(f"   co-simulation: {figures['sim_cycles_per_s']:,.0f} simulated cycles/s, "
                      f"one N={figures['perf_points']} extraction in {figures['extraction_wall_s']:.2f} s")
+    if "argmax_extra_cycles" in figures:
+        lines.append(f"   arg-max reply (mode 3): indices bit-exact vs pnlk.quant, "
+                     f"{figures['argmax_extra_cycles']} cycles more than mode 1 (K = "
+                     f"{config.feature_dim})")
     for name, msg in results.failed.items():
         lines.append(f"   FAILED {name}: {msg}")
     return "\n".join(lines)
