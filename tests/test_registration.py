@@ -18,7 +18,9 @@ from pnlk.data import ModelNet40, synthetic_shape
 from pnlk.geometry import (
     exp_so3, make_transform, perturb, registration_errors, translation,
 )
+from pnlk.quant import FixedPoint
 from pnlk.registration import PointNetLK, RegistrationResult, icp
+from pnlk.registration.lk import PASSES_BEYOND_UPDATES, twist_resolution
 
 WIDTHS = (3, 64, 128, 1024)
 
@@ -249,3 +251,125 @@ def test_registration_runs_with_numpy_alone(tmp_path):
     assert out.returncode == 0, out.stderr
     tag, lk_err, icp_err = out.stdout.split()
     assert tag == "ok" and float(lk_err) < 1e-2 and float(icp_err) < 1e-2
+
+
+# ---------------------------------------------------------------------------------------------
+# the format-aware stopping rule and the reused template
+
+
+def test_stop_rule_defaults_by_format(weights, shape):
+    """Fixed point stops where its features stop resolving; float keeps xtol. Both report why."""
+    src, T_gt = perturb(shape, 30, 0.3, seed=2)
+    with backends.create("fixed", weights, bits=32) as xb, backends.create("float", weights) as fb:
+        rx = PointNetLK(xb).register(shape, src)
+        full = PointNetLK(xb, stop="xtol").register(shape, src)
+        rf = PointNetLK(fb).register(shape, src)
+        rf_res = PointNetLK(fb, stop="resolution").register(shape, src)
+    assert rf.stop == "xtol" and rf.converged
+    assert rx.stop in ("resolution", "predicted", "residual") and rx.converged, rx.reason
+    assert full.stop == "max_iter" and not full.converged      # below the noise floor: never xtol
+    assert rx.source_calls < full.source_calls == 20
+    print(f"\nfixed W=32: stopped by {rx.stop} after {rx.source_calls} passes "
+          f"({registration_errors(rx.transform, T_gt)[0]:.2e} deg) vs xtol: {full.source_calls} "
+          f"passes ({registration_errors(full.transform, T_gt)[0]:.2e} deg)")
+    assert registration_errors(rx.transform, T_gt)[0] < 0.01
+    # the float format's resolution is its epsilon: the rule works there too (it stops later)
+    assert rf_res.stop in ("resolution", "predicted", "residual") and rf_res.converged
+    assert registration_errors(rf_res.transform, T_gt)[0] < 1e-4
+    for r in (rx, full, rf, rf_res):
+        assert r.source_calls == r.iterations + PASSES_BEYOND_UPDATES[r.stop]
+        assert r.extractor_calls == r.template_calls + r.source_calls
+
+
+def test_resolution_is_one_lsb_through_the_pseudo_inverse(weights, shape):
+    """twist_resolution is the exact worst case of one LSB in every feature, per component."""
+    with backends.create("fixed", weights, bits=20) as xb:
+        lk = PointNetLK(xb)
+        st = lk.prepare(shape)
+    lsb = FixedPoint(20).lsb
+    assert st.lsb == lsb and st.resolution.shape == (6,)
+    worst = lsb * np.sign(st.J_pinv)                        # the attaining feature change
+    np.testing.assert_allclose(np.abs(np.einsum("ik,ik->i", st.J_pinv, worst)), st.resolution)
+    rng = np.random.default_rng(0)
+    for _ in range(20):                                     # nothing within one LSB does more
+        d = rng.uniform(-lsb, lsb, st.J_pinv.shape[1])
+        assert np.all(np.abs(st.J_pinv @ d) <= st.resolution * (1 + 1e-12))
+    np.testing.assert_allclose(twist_resolution(st.J_pinv, 2 * lsb), 2 * st.resolution)
+
+
+def test_residual_rule_keeps_the_better_pose(weights, shape):
+    """The residual test: a residual that does not drop after an update below the features'
+    resolution ends the loop at the better pose; after a large update (an overshoot, as at large
+    angles) it does not. Scripted features against a real template's J, with the resolution
+    test switched off, isolate the rule."""
+    import dataclasses
+
+    base = PointNetLK(backends.create("float", weights)).prepare(shape)
+    st = dataclasses.replace(base, lsb=1.0, resolution=np.zeros(6))
+    k = len(st.phi)
+
+    def scripted(offsets):
+        it = iter(offsets)
+        return lambda pts: st.phi + next(it)
+
+    small = 1e-3 * st.J[:, 0]                   # ||J xi|| = ||small|| << LSB * sqrt(K) = 32
+    assert np.linalg.norm(small) < np.sqrt(k)
+    r = PointNetLK(scripted([small, 1.01 * small]), stop="resolution", lsb=1.0).register(st, shape)
+    assert r.stop == "residual" and r.iterations == 0 and r.source_calls == 2
+    np.testing.assert_allclose(r.transform, np.eye(4), atol=1e-12)   # the pose before the update
+    assert "kept the pose before" in r.reason
+    big = 50.0 * st.J[:, 0]                      # an update the features resolve: keep going
+    r = PointNetLK(scripted([big] + [1.01 * big] * 3), stop="resolution", lsb=1.0,
+                   max_iter=3).register(st, shape)
+    assert r.stop == "max_iter" and r.iterations == 3
+
+
+def test_template_is_reused(weights, shape):
+    """The same template array: its feature and Jacobian are kept, the result is identical."""
+    src1, T1 = perturb(shape, 20, 0.2, seed=7)
+    src2, T2 = perturb(shape, 25, 0.2, seed=8)
+    with backends.create("fixed", weights, bits=32) as xb:
+        lk = PointNetLK(xb, jacobian="analytic")
+        first = lk.register(shape, src1)
+        calls = xb.calls
+        second = lk.register(shape.copy(), src2)            # equal bytes: reused
+        assert xb.calls - calls == second.source_calls
+        fresh = PointNetLK(xb, jacobian="analytic").register(shape, src2)
+        state = lk.prepare(shape)                           # explicit, for a session
+        third = lk.register(state, src1)
+        other = lk.register(shape + 1e-3, src1)             # a changed template: prepared anew
+    assert not first.template_reused and first.template_calls == 1
+    assert second.template_reused and second.template_calls == 0
+    assert second.template_time_s == 0.0 and first.template_time_s > first.template_features_s
+    np.testing.assert_array_equal(second.transform, fresh.transform)
+    assert third.template_reused and np.array_equal(third.transform, first.transform)
+    assert not other.template_reused and other.template_calls == 1
+    off = PointNetLK(backends.create("float", weights), reuse_template=False)
+    off.register(shape, src1)
+    assert not off.register(shape, src1).template_reused
+
+
+@pytest.mark.data
+def test_vase_with_a_resampled_source_registers(data_dir):
+    """ModelNet40 vase_0029 (unseen classes), the source an independent sample of the surface:
+    the analytic Jacobian registers it in float and on the core's fixed-point format."""
+    from pnlk.data import Normalization, read_cloud, resample
+
+    path = data_dir / "modelnet40" / "normal_resampled" / "vase" / "train" / "vase_0029.txt"
+    cloud = read_cloud(path)
+    cloud = Normalization.unit_cube(cloud).apply(cloud)
+    tmpl = resample(cloud, 1024, seed=12)
+    src, T_gt = perturb(resample(cloud, 1024, seed=13), 10, 0.3, seed=12)
+    out = {}
+    for name, kw in (("float", {}), ("fixed", {"bits": 32})):
+        with backends.create(name, None, **kw) as be:
+            for jac, delta in (("analytic", 1e-2), ("backward", 1e-2), ("backward", 1e-4)):
+                r = PointNetLK(be, jacobian=jac, delta=delta).register(tmpl, src)
+                out[(name, jac, delta)] = (registration_errors(r.transform, T_gt)[0], r)
+    print("\nvase_0029, resampled source, 10 deg: " + "; ".join(
+        f"{n} {j} {d:g}: {e:.2f} deg ({r.extractor_calls} calls)" for (n, j, d), (e, r) in out.items()))
+    for name in ("float", "fixed"):
+        err, r = out[(name, "analytic", 1e-2)]
+        assert err < 2.0 and r.template_calls == 1, (name, err)
+        # analytic is the small-step limit of the finite differences
+        assert abs(err - out[(name, "backward", 1e-4)][0]) < 0.1

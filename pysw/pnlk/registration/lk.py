@@ -139,7 +139,8 @@ class PointNetLK:
         that one LSB in every feature can cause through J+ (:func:`twist_resolution`), or when
         the updates contract so fast that the next one is predicted to be (the last update is
         applied either way, then the loop ends), or when the feature residual did not decrease
-        (the pose with the smaller residual is kept). See docs/registration.md.
+        although the last update moved the features by less than one LSB in RMS (the pose with
+        the smaller residual is kept). See docs/registration.md.
     lsb
         Feature resolution for ``resolution``; default the extractor's ``feature_lsb``
         (2**-F), else the float format's epsilon times the template's largest feature.
@@ -320,7 +321,7 @@ class PointNetLK:
         stop = "max_iter"
         step = float("nan")
         res_stop = self.stop == "resolution"
-        prev_g, prev_r = None, np.inf
+        prev_g, prev_r, prev_xi = None, np.inf, None
         if st.rank > 0:
             # Each pass extracts phi(g S) once; no extraction follows the last update, so a run
             # that hits max_iter makes exactly max_iter source extractions.
@@ -332,8 +333,12 @@ class PointNetLK:
                 step = float(np.linalg.norm(xi))
                 steps.append(step)
                 if res_stop:
-                    if rn >= prev_r:
-                        g = prev_g          # the last update did not reduce the residual: undo it
+                    # the residual did not drop although the last update moved the features by
+                    # less than their resolution (||J xi|| <= LSB sqrt(K)): noise, so undo it and
+                    # stop. A large update that overshoots (large angles) does not count.
+                    if rn >= prev_r and st.lsb is not None and \
+                            float(np.linalg.norm(st.J @ prev_xi)) <= st.lsb * np.sqrt(len(r)):
+                        g = prev_g
                         iterations -= 1
                         stop = "residual"
                         break
@@ -353,7 +358,7 @@ class PointNetLK:
                 elif step < self.xtol:
                     stop = "xtol"
                     break
-                prev_g, prev_r = g, rn
+                prev_g, prev_r, prev_xi = g, rn, xi
                 g = exp_se3(xi) @ g
                 iterations += 1
         degenerate = st.degenerate or degeneracy(src, "source")
@@ -380,7 +385,8 @@ class PointNetLK:
                       f"resolution (one LSB = {st.lsb:.3g} through J+); applied the last update")
         elif stop == "residual":
             reason = (f"converged: the feature residual stopped decreasing ({residuals[-1]:.4g} "
-                      f">= {residuals[-2]:.4g}); kept the pose before the last update")
+                      f">= {residuals[-2]:.4g}) after an update below the features' resolution; "
+                      "kept the pose before that update")
         else:
             reason = f"reached max_iter = {self.max_iter} (last ||xi|| = {step:.3g})"
 
@@ -393,6 +399,8 @@ class PointNetLK:
             time_s=total, time_features_s=feat, time_other_s=total - feat,
             residuals=residuals, stop=stop, template_calls=tmpl_calls,
             source_calls=phi.calls - calls0 - tmpl_calls, template_reused=reused, steps=steps,
+            template_time_s=0.0 if reused else st.time_s,
+            template_features_s=0.0 if reused else st.time_features_s,
         )
 
 

@@ -84,14 +84,24 @@ class Method:
             raise InputError(f"method {self.key!r} has no feature backend")
         return backends.create(self.backend, weights, **self.backend_config, **extra)
 
-    def register(self, template, source, extractor=None, **options) -> RegistrationResult:
+    def driver(self, extractor, **options) -> PointNetLK:
+        """A :class:`PointNetLK` of this method on ``extractor``: keep it to register several
+        sources against one template (it reuses the template's feature and Jacobian)."""
+        if self.kind != "lk":
+            raise InputError(f"method {self.key!r} is not PointNetLK")
+        if extractor is None:
+            raise InputError(f"method {self.key!r} needs its feature backend")
+        return PointNetLK(extractor, **{"jacobian": self.jacobian, "stop": self.stop, **options})
+
+    def register(self, template, source, extractor=None, lk: PointNetLK | None = None,
+                 **options) -> RegistrationResult:
         """Register ``source`` onto ``template``; ``extractor`` is the backend of a PointNetLK
-        method, ``options`` go to :class:`PointNetLK` or :func:`icp` (max_iter, xtol, ...)."""
+        method, ``options`` go to :class:`PointNetLK` or :func:`icp` (max_iter, xtol, ...).
+        ``lk``: a :meth:`driver` to register with instead (it keeps the template)."""
         if self.kind == "lk":
-            if extractor is None:
-                raise InputError(f"method {self.key!r} needs its feature backend")
-            options = {"jacobian": self.jacobian, "stop": self.stop, **options}
-            return PointNetLK(extractor, **options).register(template, source)
+            if lk is not None:
+                return lk.register(template, source)
+            return self.driver(extractor, **options).register(template, source)
         init = None
         if self.centered:
             import numpy as np

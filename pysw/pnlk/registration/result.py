@@ -24,7 +24,9 @@ class RegistrationResult:
       rule), ``max_iter`` or ``rank`` (PointNetLK's J is zero).
     * ``extractor_calls``: feature extractions (PointNetLK; 0 for ICP), of which
       ``template_calls`` for the template and its Jacobian (0 when ``template_reused``) and
-      ``source_calls`` one per pass.
+      ``source_calls`` one per pass. ``template_time_s`` / ``template_features_s``: the wall
+      time of preparing the template (its extractions, the Jacobian and J+), and the
+      extractions' share of it; 0 when reused.
     * ``time_s`` = ``time_features_s`` + ``time_other_s``: wall time, split into the feature
       extractor (the accelerator's share) and everything else (the paper's breakdown).
     * ``residuals``: per iteration, ``||phi(S) - phi(T)||`` (PointNetLK) or the RMS
@@ -47,6 +49,8 @@ class RegistrationResult:
     source_calls: int = 0
     template_reused: bool = False
     steps: list[float] = field(default_factory=list)
+    template_time_s: float = 0.0
+    template_features_s: float = 0.0
 
     @property
     def rotation(self) -> np.ndarray:
@@ -84,4 +88,6 @@ class RegistrationResult:
             "source_calls": self.source_calls,
             "template_reused": self.template_reused,
             "steps": [float(s) for s in self.steps],
+            "template_time_s": self.template_time_s,
+            "template_features_s": self.template_features_s,
         }

@@ -125,11 +125,13 @@ class Report:
 
 
 def register_pair(pair: Pair, method: Method, backend=None, describe: str | None = None,
-                  **options) -> Report:
+                  lk=None, **options) -> Report:
     """Register ``pair`` with ``method`` (its feature ``backend`` for PointNetLK); ``options``
-    go to PointNetLK or ICP. A backend that counts core cycles (rtl, pynq) gets them reported."""
+    go to PointNetLK or ICP. ``lk``: a :meth:`Method.driver` kept across the pairs of a session,
+    so that pairs with the same template reuse its feature and Jacobian. A backend that counts
+    core cycles (rtl, pynq) gets them reported."""
     cycles0 = getattr(backend, "cycles", None)
-    res = method.register(pair.template, pair.source, backend, **options)
+    res = method.register(pair.template, pair.source, backend, lk=lk, **options)
     T = pair.to_original(res.transform)
     rep = Report(pair.label, describe or method.label, res, T, pair.template.shape[0],
                  pair.source.shape[0])
