@@ -15,7 +15,7 @@ BOARD_PY    := $(BOARD_VENV)/bin/python
 BOARD_STAMP := $(BOARD_VENV)/.installed
 PYTEST_ARGS ?=
 
-.PHONY: help venv venv-board demo test test-quick sim synth synth-table plan lint regmap bench train eval clean
+.PHONY: help venv venv-board demo test test-quick sim synth synth-table plan lint regmap bench train eval eval-latency clean
 CONFIG   ?= paper-w32
 
 help:
@@ -32,6 +32,7 @@ help:
 	@echo "make bench       print the benchmarks (registration time and extractor calls vs N)"
 	@echo "make train       train the default model on the CPU (~45 min) into pysw/pnlk/data/"
 	@echo "make eval        reproduce the paper's figures into docs/figures (~45 min)"
+	@echo "make eval-latency PointNetLK's stopping rules and Jacobians on the eval sets (~2 h)"
 
 venv: $(STAMP)
 venv-board: $(BOARD_STAMP)
@@ -126,6 +127,15 @@ eval: $(STAMP)
 	$(PNLK) eval accuracy --split seen --samples 8 --out-dir $(FIGURES) $(EVAL_ARGS)
 	$(PNLK) eval quant --split unseen --samples 6 --out-dir $(FIGURES)
 	$(PNLK) bench time --rtl --out-dir $(FIGURES)
+
+# The latency tables of docs/results.md: the stopping rules and Jacobians on fixed W=32 and float
+# (extractions per registration, why each stopped, the errors), on both class halves.
+VARIANTS_FIXED := backward:xtol,backward:resolution,central:resolution,analytic:resolution
+eval-latency: $(STAMP)
+	$(PNLK) eval variants --split unseen --backend fixed32 --variants $(VARIANTS_FIXED) --out-dir $(FIGURES)
+	$(PNLK) eval variants --split unseen --backend float --stops xtol --out-dir $(FIGURES)
+	$(PNLK) eval variants --split seen --samples 8 --backend fixed32 --variants $(VARIANTS_FIXED) --out-dir $(FIGURES)
+	$(PNLK) eval variants --split seen --samples 8 --backend float --stops xtol --out-dir $(FIGURES)
 
 clean:
 	rm -rf build sim_build .pytest_cache

@@ -185,24 +185,70 @@ def test_bench_time_measures_and_projects(tmp_path, data_dir):
              "--out-dir", tmp_path)
     print(r.stdout)
     assert "PROJECTION (not measured on a board)" in r.stdout
+    assert "per kind of call at N = 128" in r.stdout and "DMA 32-bit at 100 MHz" in r.stdout
     cols, rows = read_csv(tmp_path / "bench_time.csv")
     assert tuple(cols) == TIME_COLUMNS
     measured = [x for x in rows if x["kind"] == "measured"]
     proj = [x for x in rows if x["kind"] == "projection"]
+    fixed_names = {"pointnetlk-fixed-w32", "pointnetlk-fixed-w32-analytic"}
     assert {x["method"] for x in measured} == {"pointnetlk-float", "pointnetlk-torch",
-                                               "pointnetlk-fixed-w32", "icp-brute", "icp-kdtree"}
-    assert len(measured) == 10 and len(proj) == 2
+                                               "icp-brute", "icp-kdtree"} | fixed_names
+    # each fixed-point method at each N, with its template and with the template reused
+    assert len(measured) == 12 and len(proj) == 2 * 2 * 2
     for p in proj:
-        assert "PROJECTION" in p["note"] and p["method"] == "rtl-projected-100MHz"
+        assert "PROJECTION" in p["note"]
         n = int(p["num_points"])
-        fixed = [x for x in measured if x["method"] == "pointnetlk-fixed-w32" and int(x["num_points"]) == n][0]
-        assert p["extractor_calls"] == fixed["extractor_calls"]
+        name = next(f for f in fixed_names if f"-{f}-" in p["method"])
+        fixed = [x for x in measured if x["method"] == name and int(x["num_points"]) == n][0]
+        reused = p["method"].endswith("-reused")
+        assert int(p["source_calls"]) == int(fixed["source_calls"])
+        assert int(p["template_calls"]) == (0 if reused else int(fixed["template_calls"]))
+        assert int(p["template_calls"]) in ((0,) if reused else (1,) if "analytic" in name else (7,))
         assert int(p["cycles_per_extraction"]) == n * 512 + 1728 + 1024
-        assert float(p["time_features_s"]) == pytest.approx(
-            int(p["extractor_calls"]) * int(p["cycles_per_extraction"]) / 100e6, rel=1e-5)
+        # a 32-bit DMA at the core's clock keeps up with the core: the extractions cost cycles
+        argmax_words = 1024 if "analytic" in name and not reused else 0
+        want = (int(p["extractor_calls"]) * int(p["cycles_per_extraction"]) + argmax_words) / 100e6
+        assert float(p["time_features_s"]) == pytest.approx(want, rel=1e-5)
+        assert float(p["dma_s"]) == 0
+        assert float(p["time_s"]) == pytest.approx(float(p["template_s"]) + float(p["passes_s"])
+                                                   + float(p["host_lk_s"]), rel=1e-4)
     for x in measured:
         assert float(x["time_s"]) == pytest.approx(float(x["time_features_s"]) + float(x["time_other_s"]), rel=1e-4)
     png_ok(tmp_path / "bench_time.png")
+
+
+def test_latency_model_dma_and_parts():
+    """The DMA overlaps the core and only adds where it is slower; the parts add up."""
+    from pnlk.eval.timing import Interface, extraction_s, projection
+    from pnlk.hw.config import custom_config, get_config
+
+    paper = get_config("paper-w32")
+    core_s, extra = extraction_s(paper, 1024, 100.0, Interface())
+    assert core_s == paper.extraction_cycles(1024) / 100e6 and extra == 0.0
+    # a core that takes a point every 4 cycles outruns a 32-bit DMA at a quarter of its clock
+    fast = custom_config((3, 8, 16, 32), 16, par=(1, 2, 8))
+    assert fast.ideal_interval == 64
+    slow_dma = Interface(32, 10.0)
+    core_s, extra = extraction_s(fast, 1000, 100.0, slow_dma)
+    stream = (fast.extraction_cycles(1000) - 32) / 100e6
+    assert extra == pytest.approx(max(3000 / 10e6, stream) + 32 / 10e6 - core_s)
+    # a wider port halves the transfer; a start-up latency adds once per extraction
+    assert Interface(64, 10.0).words_s(3000) == slow_dma.words_s(3000) / 2
+    _, lat = extraction_s(paper, 1024, 100.0, Interface(latency_us=5.0))
+    assert lat == pytest.approx(5e-6)
+    ref = {"num_points": 1024, "jacobian": "analytic", "template_calls": 1, "source_calls": 6,
+           "host_template_s": 0.002, "time_other_s": 0.003}
+    pr = projection(paper, ref, 100.0, Interface(), io_s=1e-4)
+    assert pr.template_cycles == paper.extraction_cycles(1024, argmax=True)
+    parts = pr.parts()
+    assert parts["template"]["calls"] == 1 and parts["passes"]["calls"] == 6
+    assert parts["host"]["host_s"] == pytest.approx(0.001)
+    assert pr.total_s() == pytest.approx(
+        (paper.extraction_cycles(1024, argmax=True) + 6 * paper.extraction_cycles(1024)) / 100e6
+        + 7e-4 + 0.003)
+    assert pr.total_s(reused=True) == pytest.approx(pr.total_s() - parts["template"]["total_s"])
+    with pytest.raises(Exception, match="multiple of 32"):
+        Interface(16)
 
 
 def test_cycle_model_of_the_paper_core():
@@ -212,6 +258,7 @@ def test_cycle_model_of_the_paper_core():
     cfg = get_config("paper-w32")
     assert cfg.ideal_interval == 512
     assert cfg.extraction_cycles(1024) == 1024 * 512 + (192 + 4 * 512 - 512) + 1024
+    assert cfg.extraction_cycles(1024, argmax=True) == cfg.extraction_cycles(1024) + 1024
 
 
 @pytest.mark.parametrize("args, message", [
@@ -228,6 +275,10 @@ def test_cycle_model_of_the_paper_core():
     (["bench", "time", "--sizes", "64", "--breakdown-n", "1024"], "not among --sizes"),
     (["bench", "time", "--clock-mhz", "0"], "--clock-mhz must be a positive number"),
     (["bench", "time", "--methods", "lk-gpu"], "unknown method 'lk-gpu'"),
+    (["bench", "time", "--methods", "float,icp"], "needs a fixed-point method"),
+    (["bench", "time", "--dma-width", "48"], "multiple of 32 bits"),
+    (["eval", "variants", "--backend", "icp"], "--backend must be float, torch or fixed<W>"),
+    (["eval", "variants", "--stops", "never"], "unknown ['never']"),
 ])
 def test_bad_input(args, message, data_dir):
     assert_clean_error(pnlk(*args, check=False), message)

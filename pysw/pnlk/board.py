@@ -41,6 +41,12 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--num-points", type=int, default=None, help="resample the clouds to N points")
     p.add_argument("--normalize", action="store_true", help="unit-cube normalisation (the paper's)")
     p.add_argument("--max-iter", type=int, default=20)
+    p.add_argument("--jacobian", choices=("auto", "analytic", "backward", "central"), default="auto",
+                   help="PointNetLK Jacobian: analytic (one extraction with the core's arg-max "
+                        "reply), backward or central differences; auto = analytic where the core "
+                        "has the reply (default)")
+    p.add_argument("--stop", choices=("auto", "xtol", "resolution"), default="auto",
+                   help="stopping rule (auto: the format's resolution on the core)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--cpu-backend", default="float", choices=("float", "fixed"),
                    help="the CPU run the speed-up is measured against (default float)")
@@ -111,12 +117,18 @@ def run(args) -> int:
         info = fpga.driver.info
         print(f"[board] overlay loaded and weights uploaded in {time.perf_counter() - t0:.2f} s: "
               f"{info.describe()}; upload {fpga.driver.last_cycles:,} cycles")
-        on_core = parse_method(f"pynq{args.bits}")
-        on_cpu = parse_method("float" if args.cpu_backend == "float" else f"fixed{args.bits}")
+        jac = args.jacobian if args.jacobian != "auto" else \
+            ("analytic" if fpga.has_argmax else "backward")
+        on_core = parse_method(f"pynq{args.bits}").with_options(jac, args.stop)
+        on_cpu = parse_method("float" if args.cpu_backend == "float" else f"fixed{args.bits}") \
+            .with_options(jac, args.stop)
         cpu = on_cpu.create_backend(fpga.weights, **({"frac": args.frac} if on_cpu.bits else {}))
+        # one driver each for the session: pairs with the same template reuse its Jacobian
+        lk_core = on_core.driver(fpga, max_iter=args.max_iter)
+        lk_cpu = on_cpu.driver(cpu, max_iter=args.max_iter)
         for pair in pairs:
-            rep = register_pair(pair, on_core, fpga, max_iter=args.max_iter)
-            ref = register_pair(pair, on_cpu, cpu, max_iter=args.max_iter).result
+            rep = register_pair(pair, on_core, fpga, lk=lk_core)
+            ref = register_pair(pair, on_cpu, cpu, lk=lk_cpu).result
             res = rep.result
             board_feat = rep.core_cycles / (args.clock_mhz * 1e6)
             feat_s = board_feat if args.sim else res.time_features_s

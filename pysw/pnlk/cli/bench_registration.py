@@ -45,11 +45,15 @@ def add_measure_options(p, methods: str, bits_help: str) -> None:
 
 
 def bench_methods(text: str, bits: int):
-    """The methods of ``--methods``, where a bare ``fixed`` means ``fixed<bits>``."""
+    """The methods of ``--methods``, where a bare ``fixed`` means ``fixed<bits>`` (also with
+    options: ``fixed:analytic``)."""
     from ..registration.methods import parse_methods
 
-    return parse_methods(",".join(f"fixed{bits}" if k.strip() == "fixed" else k
-                                  for k in text.split(",")))
+    keys = []
+    for k in text.split(","):
+        base, *opts = k.strip().split(":")
+        keys.append(":".join([f"fixed{bits}" if base == "fixed" else base] + opts))
+    return parse_methods(",".join(keys))
 
 
 def run(args) -> int:

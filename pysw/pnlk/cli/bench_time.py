@@ -3,13 +3,15 @@ the rest (Fig. 10), and the RTL core's cycles projected to board time, as CSV an
 
 Measure (:func:`pnlk.eval.timing.measure`: PointNetLK on the CPU backends and ICP), project
 (:func:`pnlk.eval.timing.project`: the core's cycle model, or counts measured on the rtl backend
-with ``--rtl``), report.
+with ``--rtl``, the DMA at the interface's width and clock, the host's share measured here),
+report: per N, and per kind of call at ``--breakdown-n``.
 """
 
 from __future__ import annotations
 
 #: Methods of the benchmark (pnlk.registration.methods names); a bare fixed is fixed<--bits>.
-METHODS = "float,torch,fixed,icp-brute,icp"
+#: Every fixed-point method is projected onto the core.
+METHODS = "float,torch,fixed,fixed:analytic,icp-brute,icp"
 
 
 def add_parser(bsub) -> None:
@@ -26,6 +28,14 @@ def add_parser(bsub) -> None:
                                     "(default 32)")
     p.add_argument("--clock-mhz", type=float, default=100.0,
                    help="core clock of the projection, MHz (default 100)")
+    p.add_argument("--dma-width", type=int, default=32, metavar="BITS",
+                   help="width of the DMA's memory port and streams, bits (default 32, the "
+                        "paper's HP port)")
+    p.add_argument("--dma-mhz", type=float, default=None,
+                   help="clock of the DMA, MHz (default: --clock-mhz)")
+    p.add_argument("--dma-latency-us", type=float, default=0.0,
+                   help="start-up latency per extraction (descriptors, first burst, interrupt), "
+                        "us; not measured here (default 0)")
     p.add_argument("--config", default=None,
                    help=f"core configuration of the projection (default: the one for the model, "
                         f"{DEFAULT_CONFIG} for the paper's 5-layer W=32 model)")
@@ -42,8 +52,9 @@ def run(args) -> int:
     import math
 
     from ..errors import InputError
-    from ..eval.timing import bench_cloud, bench_model, measure, parse_sizes, project
+    from ..eval.timing import Interface, bench_cloud, bench_model, host_io_s, measure, parse_sizes, project
     from ..hw.config import config_for, get_config
+    from ..quant import QuantizedNet
     from .bench_registration import bench_methods
 
     sizes = parse_sizes(args.sizes, "--sizes")
@@ -65,15 +76,24 @@ def run(args) -> int:
           f"translation U[0, 0.3), seed {args.seed}")
     print(f"model: {model_desc} ({'-'.join(map(str, weights.widths))}); max_iter 20; fastest of "
           f"{args.repeat} run(s)")
+    iface = Interface(args.dma_width, args.dma_mhz or args.clock_mhz, args.dma_latency_us)
     rows = measure(methods, weights, cloud, sizes, args.angle, args.seed, args.repeat,
                    log=_measured_line(methods))
-    measured, upload_cycles = _rtl_cycles(core, weights, cloud, rtl_sizes, args.seed)
-    # the projection: calls from the fixed backend (same integers as the core), else float
-    names = [m.name for m in methods]
-    ref = next((n for n in (f"pointnetlk-fixed-w{args.bits}", "pointnetlk-float") if n in names), None)
-    rows += project(rows, core, sizes, args.clock_mhz, ref, measured)
-    _report(rows, core, ref, upload_cycles, args.clock_mhz)
-    _write(rows, args, core, cloud_desc, model_desc, measured, upload_cycles, weights)
+    measured, measured_argmax, upload_cycles = _rtl_cycles(core, weights, cloud, rtl_sizes,
+                                                           args.seed)
+    # the projection: the calls of each fixed-point method (the same integers as the core)
+    refs = [m.name for m in methods if m.backend == "fixed" and m.bits == core.bits]
+    if not refs:
+        raise InputError("--methods needs a fixed-point method (fixed, fixed:analytic) to project "
+                         "onto the core: it makes the same calls as the core")
+    from ..data import resample
+
+    qnet = QuantizedNet(weights.fold(), core.fmt)
+    io = {n: host_io_s(qnet, resample(cloud, n, seed=args.seed)) for n in sizes}
+    rows += project(rows, core, sizes, args.clock_mhz, refs, measured, iface, io, measured_argmax)
+    _report(rows, core, refs, upload_cycles, args.clock_mhz, iface, args.breakdown_n)
+    _write(rows, args, core, cloud_desc, model_desc, measured, measured_argmax, upload_cycles,
+           weights, iface)
     return 0
 
 
@@ -92,10 +112,11 @@ def _measured_line(methods):
     return show
 
 
-def _rtl_cycles(core, weights, cloud, sizes, seed: int) -> tuple[dict[int, int], int | None]:
-    """The core's own cycle counts of one extraction at each N, on the rtl backend."""
+def _rtl_cycles(core, weights, cloud, sizes, seed: int):
+    """The core's own cycle counts of one extraction at each N, on the rtl backend, without and
+    with the arg-max reply, and of the weight upload."""
     if not sizes:
-        return {}, None
+        return {}, {}, None
     from .. import backends
     from ..data import resample
     from ..errors import PnlkError
@@ -105,39 +126,87 @@ def _rtl_cycles(core, weights, cloud, sizes, seed: int) -> tuple[dict[int, int],
     except (PnlkError, ImportError, OSError, RuntimeError) as e:
         raise PnlkError(f"the rtl backend is unavailable ({type(e).__name__}: {e}); run "
                         "without --rtl for the cycle model alone") from None
-    measured = {}
+    measured, argmax = {}, {}
     with be:
         for n in sizes:
-            be.features(resample(cloud, n, seed=seed))
+            pts = resample(cloud, n, seed=seed)
+            be.features(pts)
             measured[n] = int(be.last_cycles)
-            print(f"rtl ({core.name}): N = {n}: {measured[n]:,} cycles measured, "
-                  f"model {core.extraction_cycles(n):,}", flush=True)
-        return measured, getattr(be, "upload_cycles", None)
+            if be.has_argmax:
+                be.features_argmax(pts)
+                argmax[n] = int(be.last_cycles)
+            print(f"rtl ({core.name}): N = {n}: {measured[n]:,} cycles measured, model "
+                  f"{core.extraction_cycles(n):,}"
+                  + (f"; with the arg-max reply {argmax[n]:,}" if n in argmax else ""), flush=True)
+        return measured, argmax, getattr(be, "upload_cycles", None)
 
 
-def _report(rows, core, ref, upload_cycles, clock_mhz: float) -> None:
+def _report(rows, core, refs, upload_cycles, clock_mhz: float, iface, breakdown_n: int) -> None:
+    from ..eval.timing import extraction_s
+
     print()
-    print(f"PROJECTION (not measured on a board): the core {core.summary()}")
+    print(f"PROJECTION (not measured on a board): the core {core.summary()} at {clock_mhz:g} MHz; "
+          f"{iface.describe()}; the host's share measured on this CPU ({_cpu()})")
     print(f"  cycles per extraction = N x {core.ideal_interval} (interval) + "
-          f"{sum(core.stage_cycles()) - core.ideal_interval} (fill) + {core.feature_dim} (output words)")
+          f"{sum(core.stage_cycles()) - core.ideal_interval} (fill) + {core.feature_dim} reply words "
+          f"(+{core.feature_dim} index words with the arg-max, mode FEATURES_ARGMAX)")
     words = core.weight_words
-    print(f"  weight upload, once per session: {words:,} words"
-          + (f", {upload_cycles:,} cycles measured" if upload_cycles else "")
-          + f" (~{1e3 * (upload_cycles or words) / (clock_mhz * 1e6):.2f} ms at {clock_mhz:g} MHz; "
-          "not in the per-registration times)")
-    print(f"{'N':>6} {'cycles/extr.':>13} {'source':<34} {'calls':>5} {'features [s]':>12} "
-          f"{'host [s]':>9} {'total [s]':>10} {'vs ' + (ref or '-'):>12}")
-    for r in rows:
-        if r["kind"] != "projection":
+    up_s = iface.words_s(words) if upload_cycles is None else 0.0
+    up_core = (upload_cycles or core.upload_cycles()) / (clock_mhz * 1e6)
+    print(f"  weight upload, once per session: {words:,} words, "
+          + (f"{upload_cycles:,} cycles measured" if upload_cycles else
+             f"{core.upload_cycles():,} cycles by the model")
+          + f": {1e3 * max(up_core, up_s):.2f} ms (not in the per-registration times)")
+    for ref in refs:
+        label = next(r["label"] for r in rows if r["method"] == ref)
+        print(f"\n  {label}: per registration [ms], with the template / with it reused")
+        print(f"{'N':>8} {'cycles/extr.':>13} {'source':<34} {'calls':>9} {'total':>9} "
+              f"{'reused':>9} {'vs measured':>12}")
+        for r in rows:
+            if r["kind"] != "projection" or not r["method"].endswith(f"{ref}-fresh"):
+                continue
+            n = r["num_points"]
+            again = next(x for x in rows if x["method"] == r["method"][:-5] + "reused"
+                         and x["num_points"] == n)
+            base = next(b for b in rows if b["method"] == ref and b["num_points"] == n)
+            print(f"{n:8d} {r['cycles_per_extraction']:13,d} {r['cycle_source']:<34} "
+                  f"{r['template_calls']:3d} + {r['source_calls']:2d} {1e3 * r['time_s']:9.2f} "
+                  f"{1e3 * again['time_s']:9.2f} {'x%.1f' % (base['time_s'] / r['time_s']):>12}")
+        r = next((x for x in rows if x["kind"] == "projection" and x["num_points"] == breakdown_n
+                  and x["method"].endswith(f"{ref}-fresh")), None)
+        if r is None:
             continue
-        base = next((b for b in rows if b["method"] == ref and b["num_points"] == r["num_points"]), None)
-        speed = f"x{base['time_s'] / r['time_s']:.1f}" if base and r["time_s"] > 0 else "-"
-        print(f"{r['num_points']:6d} {r['cycles_per_extraction']:13,d} {r['cycle_source']:<34} "
-              f"{r['extractor_calls']:5d} {r['time_features_s']:12.5f} {r['time_other_s']:9.5f} "
-              f"{r['time_s']:10.5f} {speed:>12}")
+        pr = r["_projection"]
+        print(f"  per kind of call at N = {breakdown_n} [ms]:")
+        print(f"    {'kind':<34} {'calls':>5} {'each: core':>11} {'DMA+':>7} {'host':>7} "
+              f"{'total':>9}")
+        parts = pr.parts()
+        for kind, what in (("template", "template and its Jacobian"
+                            + (" (arg-max)" if pr.argmax else " (finite differences)")),
+                           ("passes", "passes (one extraction each)"),
+                           ("host", "host: LK updates (this CPU)")):
+            v = parts[kind]
+            if kind == "host":
+                print(f"    {what:<34} {'-':>5} {'-':>11} {'-':>7} {'-':>7} {1e3 * v['total_s']:9.3f}")
+                continue
+            core_each, dma_each = ((pr.template_core_s, pr.template_dma_s) if kind == "template"
+                                   else (pr.core_s, pr.dma_s))
+            print(f"    {what:<34} {v['calls']:5d} {1e3 * core_each:11.3f} {1e3 * dma_each:7.3f} "
+                  f"{1e3 * v['host_s'] / max(v['calls'], 1):7.3f} {1e3 * v['total_s']:9.3f}")
+        print(f"    {'of which host: the Jacobian, J+':<34} {'':>5} {'':>11} {'':>7} "
+              f"{1e3 * pr.host_template_s:7.3f}")
+        print(f"    {'registration (template reused)':<34} {pr.source_calls:5d} {'':>11} {'':>7} "
+              f"{'':>7} {1e3 * pr.total_s(reused=True):9.3f}")
+        print(f"    {'registration':<34} {pr.calls:5d} {'':>11} {'':>7} {'':>7} "
+              f"{1e3 * pr.total_s():9.3f}")
+        _, dma = extraction_s(core, breakdown_n, clock_mhz, iface)
+        print(f"    (DMA+: what the transfers add beyond the core's cycles, {1e3 * dma:.3f} ms here: "
+              f"{3 * breakdown_n:,} words in and {core.feature_dim:,} out at "
+              f"{1e3 * iface.words_s(3 * breakdown_n + core.feature_dim):.3f} ms overlap the core)")
 
 
-def _write(rows, args, core, cloud_desc, model_desc, measured, upload_cycles, weights) -> None:
+def _write(rows, args, core, cloud_desc, model_desc, measured, measured_argmax, upload_cycles,
+           weights, iface) -> None:
     import json
     from pathlib import Path
 
@@ -155,10 +224,14 @@ def _write(rows, args, core, cloud_desc, model_desc, measured, upload_cycles, we
     png = plot_time(rows, out / "bench_time.png", title, args.breakdown_n)
     (out / "bench_time.json").write_text(json.dumps(
         {"cloud": cloud_desc, "model": model_desc, "core": core.summary(), "clock_mhz": args.clock_mhz,
+         "dma": iface.describe(), "cpu": _cpu(),
          "measured_cycles": measured, "upload_cycles": upload_cycles,
+         "measured_argmax_cycles": measured_argmax,
          "rows": [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows]},
         indent=1, default=lambda o: o.item() if isinstance(o, np.generic) else str(o)))
     print(f"wrote {csv_path}, {png} and {out / 'bench_time.json'}")
+
+
 def _cpu() -> str:
     import os
     from pathlib import Path

@@ -64,6 +64,9 @@ def add_parser(sub) -> None:
                    help="comma-separated: backward, central, analytic (default all three)")
     v.add_argument("--stops", default="xtol,resolution",
                    help="comma-separated stopping rules: xtol, resolution (default both)")
+    v.add_argument("--variants", default=None, metavar="JAC:STOP,...",
+                   help="instead of every combination of --jacobians and --stops, these "
+                        "(e.g. backward:xtol,backward:resolution,analytic:resolution)")
     v.add_argument("--name", default=None,
                    help="file stem in --out-dir (default variants_<split>, or _<backend> added "
                         "for a backend other than fixed32)")
@@ -337,13 +340,21 @@ def run_variants(args) -> int:
     base = parse_method(args.backend)
     if base.kind != "lk" or base.backend == "rtl":
         raise InputError(f"--backend must be float, torch or fixed<W>, got {args.backend!r}")
-    jacs = [j.strip() for j in args.jacobians.split(",") if j.strip()]
-    stops = [x.strip() for x in args.stops.split(",") if x.strip()]
+    if args.variants:
+        pairs_ = [v.strip().split(":") for v in args.variants.split(",") if v.strip()]
+        if any(len(v) != 2 for v in pairs_):
+            raise InputError(f"--variants: expected JACOBIAN:STOP,..., got {args.variants!r}")
+        jacs, stops = [v[0] for v in pairs_], [v[1] for v in pairs_]
+        combos = [tuple(v) for v in pairs_]
+    else:
+        jacs = [j.strip() for j in args.jacobians.split(",") if j.strip()]
+        stops = [x.strip() for x in args.stops.split(",") if x.strip()]
+        combos = [(j, x) for j in jacs for x in stops]
     bad = [j for j in jacs if j not in JACOBIANS] + [x for x in stops if x not in STOP_RULES]
     if bad or not jacs or not stops:
         raise InputError(f"--jacobians/--stops: unknown {bad or 'none given'}; choose from "
                          f"{', '.join(JACOBIANS)} and {', '.join(STOP_RULES)}")
-    methods = [base.with_options(j, x) for j in jacs for x in stops]
+    methods = [base.with_options(j, x) for j, x in combos]
     weights, model, half, angles, samples, pairs = _setup(args)
     print(_describe(args, model, half, samples, angles))
     print(f"backend {args.backend}; variants: {', '.join(m.key for m in methods)}", flush=True)
