@@ -125,11 +125,13 @@ class Report:
 
 
 def register_pair(pair: Pair, method: Method, backend=None, describe: str | None = None,
-                  **options) -> Report:
+                  lk=None, **options) -> Report:
     """Register ``pair`` with ``method`` (its feature ``backend`` for PointNetLK); ``options``
-    go to PointNetLK or ICP. A backend that counts core cycles (rtl, pynq) gets them reported."""
+    go to PointNetLK or ICP. ``lk``: a :meth:`Method.driver` kept across the pairs of a session,
+    so that pairs with the same template reuse its feature and Jacobian. A backend that counts
+    core cycles (rtl, pynq) gets them reported."""
     cycles0 = getattr(backend, "cycles", None)
-    res = method.register(pair.template, pair.source, backend, **options)
+    res = method.register(pair.template, pair.source, backend, lk=lk, **options)
     T = pair.to_original(res.transform)
     rep = Report(pair.label, describe or method.label, res, T, pair.template.shape[0],
                  pair.source.shape[0])
@@ -151,8 +153,11 @@ def format_report(rep: Report) -> list[str]:
     lines = ["transform (source -> template):", *format_transform(rep.transform)]
     stop = "converged" if res.converged else "stopped"
     lines.append(f"iterations {res.iterations}, {stop}: {res.reason}")
-    if res.extractor_calls:
-        lines.append(f"feature extractions {res.extractor_calls}"
+    if res.extractor_calls or res.template_reused:
+        tmpl = ("template reused" if res.template_reused
+                else f"template and its Jacobian {res.template_calls}")
+        lines.append(f"feature extractions {res.extractor_calls} ({tmpl}, {res.source_calls} "
+                     f"passes; the loop stopped by {res.stop})"
                      + (f", {rep.core_cycles:,} core cycles" if rep.core_cycles is not None else ""))
     if rep.rot_err_deg is not None:
         lines.append(f"error: rotation {rep.rot_err_deg:.4f} deg, translation {rep.trans_err:.6f} "

@@ -83,7 +83,10 @@ def tb_test_names(config: CoreConfig) -> list[str]:
     for t in ("weight_upload_ack", "bad_weight_uploads", "features_bit_exact", "bad_framing",
               "no_weights_and_zero_points", "extreme_values_bit_exact"):
         names += [t + v for v in variants]
-    return names + ["random_sequences", "throughput"]
+    names.append("random_sequences")
+    if config.has_argmax:
+        names += ["argmax_bit_exact", "argmax_errors"]
+    return names + ["throughput"]
 
 
 def expand_tests(config: CoreConfig, testcase: str | None) -> str | None:
@@ -239,6 +242,10 @@ def format_summary(config: CoreConfig, results: Results, figures: dict) -> str:
                      f"{100 * figures['utilization']:.1f}% of {config.multipliers}")
         lines.append(f"   co-simulation: {figures['sim_cycles_per_s']:,.0f} simulated cycles/s, "
                      f"one N={figures['perf_points']} extraction in {figures['extraction_wall_s']:.2f} s")
+    if "argmax_extra_cycles" in figures:
+        lines.append(f"   arg-max reply (mode 3): indices bit-exact vs pnlk.quant, "
+                     f"{figures['argmax_extra_cycles']} cycles more than mode 1 (K = "
+                     f"{config.feature_dim})")
     for name, msg in results.failed.items():
         lines.append(f"   FAILED {name}: {msg}")
     if results.failed:

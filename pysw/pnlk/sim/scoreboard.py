@@ -61,10 +61,11 @@ class Operation:
 class ProtocolModel:
     """The host-visible state of a core built for ``widths`` and ``fmt``."""
 
-    def __init__(self, widths, fmt: FixedPoint, kind: int = 1):
+    def __init__(self, widths, fmt: FixedPoint, kind: int = 1, argmax_bits: int = 0):
         self.widths = tuple(int(d) for d in widths)
         self.fmt = fmt
         self.kind = kind
+        self.argmax_bits = int(argmax_bits)
         self.k = self.widths[-1]
         self.c = protocol.weight_word_count(self.widths)
         self.rm = regmap()
@@ -181,7 +182,8 @@ class ProtocolModel:
             return v
         fixed = {"WORDS": self.words, "WEIGHT_CRC": self.crc, "POINTS": self.points,
                  "CORE_ID": self.rm.core_id, "VERSION": self.version(),
-                 "CFG_FORMAT": self.fmt.bits | (self.fmt.frac << 8) | ((len(self.widths) - 1) << 16)}
+                 "CFG_FORMAT": self.fmt.bits | (self.fmt.frac << 8) | ((len(self.widths) - 1) << 16)
+                 | (self.argmax_bits << 20)}
         if name in fixed:
             return fixed[name]
         if name == "CFG_DIM":
@@ -329,7 +331,10 @@ def random_operations(model: ProtocolModel, frame: np.ndarray, count: int, seed:
             op.words = words
             op.busy_write = rng.random() < 0.15
         elif kind == "bad_mode":
-            op.mode = rng.choice([2, 3, 7, 0x80000000, 0xFFFFFFFF, rng.randrange(2, 1 << 32)])
+            # not a mode of this core (FEATURES_ARGMAX is one where the core has the index reply)
+            bad = [m for m in (2, 3, 7, 0x80000000, 0xFFFFFFFF, rng.randrange(4, 1 << 32))
+                   if m != protocol.MODE_FEATURES_ARGMAX or not model.argmax_bits]
+            op.mode = rng.choice(bad)
         elif kind == "registers":
             for _ in range(rng.randint(1, 6)):
                 if rng.random() < 0.6:
