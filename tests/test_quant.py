@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -126,3 +128,191 @@ def test_chunked_points_match_single_pass(rng):
     whole = q.features(pts)
     parts = np.max([q.features(pts[i:i + 1000]) for i in range(0, 9000, 1000)], axis=0)
     assert np.array_equal(whole, parts)
+
+
+# ---------------------------------------------------------------------------------------------
+# mixed formats: activations (W_a, F_a), weights W_w bits with F_w,l per layer
+
+from pnlk.quant import MAX_WEIGHT_FRAC, IntFormat, default_weight_frac, parse_format  # noqa: E402
+
+from .reference import default_weight_frac as ref_default_weight_frac  # noqa: E402
+from .reference import reference_run  # noqa: E402
+
+MIXED = [(27, 15, 18, None), (24, 12, 18, None), (20, 9, 18, None), (16, 7, 8, None),
+         (32, 15, 32, None), (20, 9, 12, (3, 9, 30)), (16, 14, 24, 2), (32, 0, 8, 31)]
+
+
+def test_uniform_is_the_special_case():
+    """(W, F) is W_a = W_w = W, F_a = F_w,l = F, however it is written."""
+    assert FixedPoint(32) == FixedPoint(32, 15) == FixedPoint(32, 15, 32, 15) == \
+        FixedPoint(32, 15, weight_frac=(15, 15, 15))
+    assert FixedPoint(32).is_uniform and FixedPoint(20, 9, 20, 9).is_uniform
+    assert str(FixedPoint(20)) == "W=20,F=9" and FixedPoint(20).spec == "20"
+    fmt = FixedPoint(27, 15, weight_bits=18)
+    assert not fmt.is_uniform and not fmt.resolved and fmt.spec == "a27f15w18"
+    assert str(fmt) == "W_a=27,F_a=15,W_w=18,F_w=default"
+    # a model's fractions resolve it; equal fractions collapse to one
+    assert FixedPoint(27, 15, 18, (17, 17)).weight_frac == 17
+    assert FixedPoint(27, 15, 18, (14, 17)).weight_fracs(2) == (14, 17)
+    # W_w = W_a with the default rule is not uniform: its F_w,l follow the weights
+    assert not FixedPoint(32, 15, weight_bits=32).is_uniform
+
+
+@pytest.mark.parametrize("text,want", [
+    ("32", FixedPoint(32)), ("20f8", FixedPoint(20, 8)), ("a27f15w18", FixedPoint(27, 15, 18)),
+    ("a27w18", FixedPoint(27, None, 18)), ("a27f15/w18", FixedPoint(27, 15, 18)),
+    ("a24f12w18f14-17-17", FixedPoint(24, 12, 18, (14, 17, 17))),
+    ("a20f9w8f5", FixedPoint(20, 9, 8, 5)), ("a32f15w32f15", FixedPoint(32))])
+def test_format_names_round_trip(text, want):
+    fmt = parse_format(text)
+    assert fmt == want and parse_format(fmt.spec) == fmt
+
+
+@pytest.mark.parametrize("text", ["", "w18", "a27", "a27f15w", "27.15", "a27f15w18f", "x32"])
+def test_format_names_rejected(text):
+    with pytest.raises(InputError, match="not understood"):
+        parse_format(text)
+
+
+@pytest.mark.parametrize("kw,match", [
+    ({"bits": 27, "weight_bits": 7}, "W_w=7 is out of range"),
+    ({"bits": 27, "weight_bits": 33}, "W_w=33 is out of range"),
+    ({"bits": 27, "weight_bits": 18, "weight_frac": MAX_WEIGHT_FRAC + 1}, "F_w,l=32 is out"),
+    ({"bits": 27, "weight_bits": 18, "weight_frac": (3, -1)}, "F_w,l=-1 is out"),
+    ({"bits": 27, "weight_bits": 18, "weight_frac": ()}, "got none"),
+    ({"bits": 27, "weight_bits": 18.0}, "integer"),
+    ({"bits": 15, "weight_bits": 18}, "W=15 is out of range")])
+def test_mixed_format_out_of_range(kw, match):
+    with pytest.raises(InputError, match=match):
+        FixedPoint(**kw)
+
+
+def test_weight_fractions_must_match_the_depth():
+    w = random_weights(SMALL, seed=0).fold()
+    with pytest.raises(InputError, match="2 weight fraction bits F_w,l given for a model of 3"):
+        QuantizedNet(w, FixedPoint(27, 15, 18, (14, 17)))
+    with pytest.raises(InputError, match="resolve the format"):
+        FixedPoint(27, 15, 18).weight_fracs(3)
+
+
+@pytest.mark.parametrize("top,bits,want", [
+    (0.75, 8, 7),               # 0.75 * 2**7 = 96 <= 127, * 2**8 = 192 > 127
+    (127.5 / 128, 8, 6),        # rint(127.5) = 128 > 127 at F = 7
+    (126.5 / 128, 8, 7),        # rint(126.5) = 126 (half to even) <= 127
+    (0.4770969533265078, 18, 18), (4.392514757361654, 18, 14),
+    (0.0, 18, MAX_WEIGHT_FRAC),  # nothing to fit: the largest F
+    (1e-12, 32, MAX_WEIGHT_FRAC), (300.0, 8, 0)])  # too large even at F = 0: saturates
+def test_default_weight_fraction_rule(top, bits, want):
+    w = np.array([[top, -top / 3], [0.0, top / 7]])
+    assert default_weight_frac(w, bits) == want == ref_default_weight_frac(w, bits)
+
+
+@pytest.mark.parametrize("wa,fa,ww,fw", MIXED, ids=lambda v: str(v))
+@pytest.mark.parametrize("widths", [SMALL, PAPER], ids=["small", "paper"])
+def test_mixed_bit_exact_against_reference(wa, fa, ww, fw, widths, rng):
+    """pnlk.quant and the independent reference agree on every integer and every saturation
+    count, for formats across the ranges (the limb and the single-product paths)."""
+    w = random_weights(widths, seed=wa + ww).fold()
+    if len(widths) != 4 and isinstance(fw, tuple):
+        fw = fw[0]
+    fmt = FixedPoint(wa, fa, ww, fw)
+    pts = np.concatenate([rng.uniform(-1, 1, (4, 3)), _saturating_cloud(rng, 2, fmt)])
+    stats = SaturationStats()
+    q = QuantizedNet(w, fmt)
+    got = q.features(pts, stats)
+    want, ref = reference_run(w, pts, wa, fa, ww, fw)
+    assert got.tolist() == want
+    assert list(q.weight_fracs) == ref["fracs"]
+    assert stats.inputs == ref["inputs"] > 0
+    assert (stats.weights, stats.biases) == (ref["weights"], ref["biases"])
+    assert (stats.outputs_high, stats.outputs_low) == (ref["high"], ref["low"])
+    assert stats.fmt == q.fmt.spec
+
+
+def test_mixed_saturation_of_weights_and_outputs_is_counted(rng):
+    """Full-scale weights at 8 bits with a forced fraction saturate; so do wide outputs."""
+    w = random_weights(SMALL, seed=5).fold()
+    w.weights[0] = w.weights[0] * 40.0
+    w.weights[1] = w.weights[1] * 1e3
+    fmt = FixedPoint(16, 7, 8, (3, 2, 6))
+    stats = SaturationStats()
+    got = QuantizedNet(w, fmt).features(rng.uniform(-1, 1, (12, 3)), stats)
+    want, ref = reference_run(w, rng.uniform(-1, 1, (0, 3)), 16, 7, 8, (3, 2, 6))
+    assert stats.weights == ref["weights"] and stats.weights[0] > 0 and stats.weights[1] > 0
+    assert sum(stats.outputs_high) > 0 and got.max() <= fmt.qmax
+    report = stats.report()
+    assert report.startswith("format a16f7w8f3-2-6:") and str(stats.weights[1]) in report
+
+
+def test_mixed_extreme_values_exact(rng):
+    """Sums far beyond 64 bits: 32-bit activations and weights at full scale, F_w,l = 31 (the
+    bias then takes 63 bits), and W_w = 8 at F_w,l = 0."""
+    w = random_weights(SMALL, seed=9).fold()
+    w.weights = [np.clip(x * 2 ** 16, -2 ** 16, 2 ** 16) for x in w.weights]
+    for fmt in (FixedPoint(32, 0, 32, (31, 0, 15)), FixedPoint(32, 30, 8, 0),
+                FixedPoint(32, 15, 32)):
+        pts = rng.uniform(-fmt.max_real, fmt.max_real, (5, 3))
+        got = QuantizedNet(w, fmt).features(pts)
+        assert got.tolist() == reference_run(w, pts, fmt.bits, fmt.frac, fmt.weight_bits,
+                                             fmt.weight_frac)[0], fmt
+
+
+def test_mixed_equal_to_uniform_when_formats_coincide(rng):
+    w = random_weights(PAPER, seed=2).fold()
+    pts = rng.uniform(-1, 1, (64, 3))
+    a = QuantizedNet(w, FixedPoint(24)).features(pts)
+    b = QuantizedNet(w, FixedPoint(24, 11, 24, (11,) * 5)).features(pts)
+    assert np.array_equal(a, b)
+
+
+def test_bias_is_in_the_activation_format():
+    """docs/fixed_point.md: b is rounded to 2**-F_a and saturated to W_a bits, then shifted by
+    F_w,l, so its step is the activation LSB, not the product's 2**-(F_a + F_w,l)."""
+    from pnlk.model import FoldedWeights
+
+    folded = FoldedWeights(weights=[np.array([[0.3, -0.71, 0.05]])], biases=[np.array([0.2])])
+    q = QuantizedNet(folded, FixedPoint(16, 8, weight_bits=8))
+    assert q.weight_fracs == (7,)
+    assert q.weights[0].tolist() == [[38, -91, 6]] and q.biases[0].tolist() == [51]
+    assert q.weight_format(0) == IntFormat(8, 7)
+
+
+def test_worked_example_of_the_docs():
+    """The numbers of docs/fixed_point.md's worked example."""
+    from pnlk.model import FoldedWeights
+
+    folded = FoldedWeights(weights=[np.array([[0.3, -0.71, 0.05], [-0.6, 0.2, -0.1]])],
+                           biases=[np.array([0.2, -0.05])])
+    q = QuantizedNet(folded, FixedPoint(16, 8, weight_bits=8))
+    pts = np.array([[0.5, -0.25, 1.0]])
+    pq, _ = q.quantize_points(pts)
+    assert pq.tolist() == [[128, -64, 256]]
+    assert q.weights[0].tolist() == [[38, -91, 6], [-77, 26, -13]]
+    assert q.biases[0].tolist() == [51, -13]
+    # acc_0 = 38*128 + 91*64 + 6*256 + (51 << 7) = 18752 -> 18752 >> 7 = 146 (0.5703125)
+    # acc_1 = -77*128 - 26*64 - 13*256 + (-13 << 7) = -16512 -> -129 -> ReLU 0
+    assert q.features(pts).tolist() == [146, 0]
+    assert reference_run(folded, pts, 16, 8, 8)[0] == [146, 0]
+    doc = (Path(__file__).parents[1] / "docs" / "fixed_point.md").read_text()
+    for text in ("[38, −91, 6]", "[−77, 26, −13]", "[51, −13]", "18752", "−16512", "146",
+                 "(128, −64, 256)"):
+        assert text in doc, text
+
+
+def test_a27w18_close_to_w32(rng, capsys):
+    """Fixed vs float relative feature error of the mixed formats beside the uniform ones
+    (printed); a27f15w18 keeps W=32's activation LSB, so it must beat W=24 and W=28."""
+    w = random_weights(PAPER, seed=7)
+    pts = rng.uniform(-0.5, 0.5, (512, 3))
+    ref = forward_float(w, pts)
+    errs = {}
+    for spec in ("20", "24", "28", "32", "a20f9w18", "a24f12w18", "a27f15w18"):
+        fmt = parse_format(spec)
+        phi = QuantizedNet(w.fold(), fmt).features(pts)
+        errs[spec] = float(np.linalg.norm(fmt.to_real(phi) - ref) / np.linalg.norm(ref))
+    with capsys.disabled():
+        print("\nfixed vs float relative feature error (5-layer, 512 points):")
+        for spec, e in errs.items():
+            print(f"  {spec:>10}: {e:.3e}")
+    assert errs["a27f15w18"] < errs["28"] < errs["24"]
+    assert errs["a20f9w18"] < errs["20"]

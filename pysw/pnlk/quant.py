@@ -1,19 +1,22 @@
 """Bit-exact integer model of the core's datapath (the fixed-point contract of docs/fixed_point.md).
 
-A value is a signed W-bit two's-complement integer q, read as q / 2**F.
+Activations (coordinates, hidden outputs, features, biases) are W_a-bit two's-complement integers
+q read as q / 2**F_a; the weights of layer l are W_w-bit integers read as w / 2**F_w,l.
 
-* quantize:  q = clip(round_half_even(v * 2**F), -2**(W-1), 2**(W-1) - 1)
-* one layer: acc = sum_j Wq[i, j] * xq[j] + (bq[i] << F)   (exact, no intermediate rounding)
-             y   = max(clip(acc >> F), 0)                   (>> is a floor shift)
+* quantize:  q = clip(round_half_even(v * 2**F), -2**(W-1), 2**(W-1) - 1) in the value's format
+* one layer: acc = sum_j wq[i, j] * xq[j] + (bq[i] << F_w,l)   (exact, no intermediate rounding)
+             y   = max(clip_{W_a}(acc >> F_w,l), 0)             (>> is a floor shift)
 * feature:   phi = max over points of the last layer's y, starting from 0
 
-The RTL and HLS cores must return exactly these integers. The sums are computed exactly with
-float64 BLAS matrix products over 16-bit limbs (every partial sum stays below 2**53), so the model
-is both exact and fast; narrow words (where every sum stays below 2**53) need only one product.
+The uniform format (W, F) is W_a = W_w = W and F_a = F_w,l = F. The RTL and HLS cores must return
+exactly these integers. The sums are computed exactly with float64 BLAS matrix products over
+16-bit limbs (every partial sum stays below 2**53), so the model is both exact and fast; narrow
+words (where every sum stays below 2**53) need only one product.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -21,8 +24,12 @@ import numpy as np
 from .errors import InputError
 from .hw.regmap import regmap
 
-#: Word widths the cores and this model support (regmap.json's limits).
+#: Word widths the cores and this model support (regmap.json's limits): activations W_a (the
+#: uniform W) MIN_BITS..MAX_BITS, weights W_w MIN_WEIGHT_BITS..MAX_BITS.
 MIN_BITS, MAX_BITS = regmap().limit("min_bits"), regmap().limit("max_bits")
+MIN_WEIGHT_BITS = regmap().limit("min_weight_bits")
+#: Weight fraction bits F_w,l are 0..MAX_WEIGHT_FRAC.
+MAX_WEIGHT_FRAC = regmap().limit("max_weight_frac")
 #: Widest layer of a core, which the exact limb arithmetic is sized for (partial sums < 2**53).
 MAX_LAYER_WIDTH = regmap().limit("max_dim")
 _LIMB = 16
@@ -35,31 +42,22 @@ def default_frac(bits: int) -> int:
     return bits // 2 - 1
 
 
-@dataclass(frozen=True)
-class FixedPoint:
-    """A fixed-point format: W-bit words with F fraction bits.
+def _int(value, what: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise InputError(f"{what} must be an integer, got {value!r}")
+    return int(value)
 
-    ``FixedPoint()`` is the default W=32, F=15; ``FixedPoint(20)`` gives F=9 by the paper's rule.
+
+@dataclass(frozen=True)
+class IntFormat:
+    """One integer word format: ``bits``-bit two's complement q read as q / 2**frac.
+
+    The format of one layer's weights (:meth:`FixedPoint.weight_format`); no range rules of its
+    own beyond bits >= 2 and frac >= 0.
     """
 
-    bits: int = 32
-    frac: int | None = None
-
-    def __post_init__(self) -> None:
-        bits = self.bits
-        if isinstance(bits, bool) or not isinstance(bits, (int, np.integer)):
-            raise InputError(f"bit width W must be an integer, got {bits!r}")
-        if not MIN_BITS <= bits <= MAX_BITS:
-            raise InputError(f"bit width W={bits} is out of range: {MIN_BITS} <= W <= {MAX_BITS}")
-        frac = default_frac(int(bits)) if self.frac is None else self.frac
-        if isinstance(frac, bool) or not isinstance(frac, (int, np.integer)):
-            raise InputError(f"fraction bits F must be an integer, got {frac!r}")
-        if not 0 <= frac <= bits - 2:
-            raise InputError(
-                f"fraction bits F={frac} is out of range for W={bits}: 0 <= F <= W-2 = {bits - 2}"
-            )
-        object.__setattr__(self, "bits", int(bits))
-        object.__setattr__(self, "frac", int(frac))
+    bits: int
+    frac: int
 
     @property
     def qmin(self) -> int:
@@ -84,10 +82,6 @@ class FixedPoint:
         """Largest representable real value."""
         return self.qmax / self.scale
 
-    def quantize(self, values: np.ndarray) -> tuple[np.ndarray, int]:
-        """Round half to even and saturate; returns (int64 array, number of saturated values)."""
-        return quantize(values, self)
-
     def to_real(self, q: np.ndarray) -> np.ndarray:
         """Read integers as reals, q / 2**F."""
         return np.asarray(q, dtype=np.float64) / self.scale
@@ -96,8 +90,206 @@ class FixedPoint:
         return f"W={self.bits},F={self.frac}"
 
 
-def quantize(values: np.ndarray, fmt: FixedPoint) -> tuple[np.ndarray, int]:
-    """Quantize reals to W-bit integers: clip(round_half_even(v * 2**F)).
+def default_weight_frac(weights: np.ndarray, bits: int) -> int:
+    """The default F_w,l of a layer: the largest F in 0..MAX_WEIGHT_FRAC at which
+    round_half_even(max|W'_l| * 2**F) <= 2**(W_w-1) - 1 (0 if none does: the largest weights then
+    saturate). Multiplying by 2**F is exact in float64, so the rule is exact too."""
+    w = np.asarray(weights, dtype=np.float64)
+    if not np.all(np.isfinite(w)):
+        raise InputError("cannot quantize non-finite weights (NaN or inf)")
+    top = float(np.abs(w).max()) if w.size else 0.0
+    qmax = (1 << (bits - 1)) - 1
+    for f in range(MAX_WEIGHT_FRAC, -1, -1):
+        if np.rint(top * float(1 << f)) <= qmax:
+            return f
+    return 0
+
+
+_SPEC = re.compile(r"(?:(?P<w>\d+)(?:f(?P<f>\d+))?|a(?P<wa>\d+)(?:f(?P<fa>\d+))?/?w(?P<ww>\d+)"
+                   r"(?:f(?P<fw>\d+(?:[-.]\d+)*))?)")
+SPEC_HELP = ("W or WfF for the uniform format (20, 20f9); aWA[fFA]wWW[fF1-F2-...] for activations "
+             "WA bits (FA fraction bits, default WA/2 - 1) and weights WW bits (F_w,l per layer, "
+             "default: the largest that fits each layer's weights), e.g. a27f15w18")
+
+
+@dataclass(frozen=True)
+class FixedPoint:
+    """The number formats of a datapath (docs/fixed_point.md).
+
+    ``bits``, ``frac``: the activation format W_a, F_a (input coordinates, hidden outputs,
+    features and biases). ``weight_bits``: W_w; ``weight_frac``: F_w,l of every layer (an int),
+    of each layer (a tuple), or None: the largest that fits each layer's folded weights
+    (:func:`default_weight_frac`, resolved against a model by :meth:`resolve`).
+
+    ``FixedPoint()`` is the uniform W=32, F=15; ``FixedPoint(20)`` gives F=9 by the paper's rule.
+    Without ``weight_bits`` and ``weight_frac`` the format is uniform: W_w = W and F_w,l = F.
+    ``FixedPoint(27, 15, weight_bits=18)`` is the a27f15w18 format (weights by the default rule).
+    The properties qmin, qmax, scale, lsb, max_real and the methods quantize, to_real are those of
+    the activations.
+    """
+
+    bits: int = 32
+    frac: int | None = None
+    weight_bits: int | None = None
+    weight_frac: int | tuple[int, ...] | None = None
+
+    def __post_init__(self) -> None:
+        bits = _int(self.bits, "bit width W")
+        if not MIN_BITS <= bits <= MAX_BITS:
+            raise InputError(f"bit width W={bits} is out of range: {MIN_BITS} <= W <= {MAX_BITS}")
+        frac = default_frac(bits) if self.frac is None else _int(self.frac, "fraction bits F")
+        if not 0 <= frac <= bits - 2:
+            raise InputError(
+                f"fraction bits F={frac} is out of range for W={bits}: 0 <= F <= W-2 = {bits - 2}"
+            )
+        uniform = self.weight_bits is None and self.weight_frac is None
+        wbits = bits if self.weight_bits is None else _int(self.weight_bits, "weight width W_w")
+        if not MIN_WEIGHT_BITS <= wbits <= MAX_BITS:
+            raise InputError(f"weight width W_w={wbits} is out of range: {MIN_WEIGHT_BITS} <= W_w "
+                             f"<= {MAX_BITS}")
+        wfrac = frac if uniform else self.weight_frac
+        if wfrac is not None:
+            if isinstance(wfrac, (tuple, list, np.ndarray)):
+                wfrac = tuple(_int(f, "weight fraction bits F_w,l") for f in wfrac)
+                if not wfrac:
+                    raise InputError("weight fraction bits: give one F_w,l per layer, got none")
+                if len(set(wfrac)) == 1:
+                    wfrac = wfrac[0]        # one value for every layer
+            else:
+                wfrac = _int(wfrac, "weight fraction bits F_w,l")
+            for f in (wfrac if isinstance(wfrac, tuple) else (wfrac,)):
+                if not 0 <= f <= MAX_WEIGHT_FRAC:
+                    raise InputError(f"weight fraction bits F_w,l={f} is out of range: 0 <= F_w,l "
+                                     f"<= {MAX_WEIGHT_FRAC}")
+        object.__setattr__(self, "bits", bits)
+        object.__setattr__(self, "frac", frac)
+        object.__setattr__(self, "weight_bits", wbits)
+        object.__setattr__(self, "weight_frac", wfrac)
+
+    # -- what it is ---------------------------------------------------------------------------
+
+    @property
+    def is_uniform(self) -> bool:
+        """W_w = W_a and F_w,l = F_a for every layer: today's (W, F) format."""
+        return self.weight_bits == self.bits and self.weight_frac == self.frac
+
+    @property
+    def resolved(self) -> bool:
+        """Whether every F_w,l is known (not left to the model by the default rule)."""
+        return self.weight_frac is not None
+
+    @property
+    def act(self) -> "FixedPoint":
+        """The activation format alone, as a uniform format."""
+        return FixedPoint(self.bits, self.frac)
+
+    def weight_fracs(self, num_layers: int) -> tuple[int, ...]:
+        """F_w,1..F_w,L of a model of ``num_layers`` layers."""
+        if self.weight_frac is None:
+            raise InputError(f"{self}: the weight fraction bits come from the model (the default "
+                             "rule); resolve the format against the weights first")
+        if isinstance(self.weight_frac, int):
+            return (self.weight_frac,) * int(num_layers)
+        if len(self.weight_frac) != num_layers:
+            raise InputError(f"{self}: {len(self.weight_frac)} weight fraction bits F_w,l given "
+                             f"for a model of {num_layers} layers")
+        return self.weight_frac
+
+    def weight_format(self, layer: int, num_layers: int) -> IntFormat:
+        """The format of layer ``layer``'s weights (0-based), W_w bits and F_w,l."""
+        return IntFormat(self.weight_bits, self.weight_fracs(num_layers)[layer])
+
+    def resolve(self, folded) -> "FixedPoint":
+        """This format with every F_w,l fixed for the folded model ``folded`` (FoldedWeights):
+        the default rule applied where it is None; a per-layer list checked against the depth."""
+        n = len(folded.weights)
+        if self.weight_frac is None:
+            fw = tuple(default_weight_frac(w, self.weight_bits) for w in folded.weights)
+        else:
+            fw = self.weight_fracs(n)
+        return FixedPoint(self.bits, self.frac, self.weight_bits, fw)
+
+    # -- the activation format ----------------------------------------------------------------
+
+    @property
+    def qmin(self) -> int:
+        return -(1 << (self.bits - 1))
+
+    @property
+    def qmax(self) -> int:
+        return (1 << (self.bits - 1)) - 1
+
+    @property
+    def scale(self) -> float:
+        """2**F_a: the integer that represents 1.0."""
+        return float(1 << self.frac)
+
+    @property
+    def lsb(self) -> float:
+        """The real value of one activation LSB, 2**-F_a."""
+        return 1.0 / self.scale
+
+    @property
+    def max_real(self) -> float:
+        """Largest representable activation."""
+        return self.qmax / self.scale
+
+    def quantize(self, values: np.ndarray) -> tuple[np.ndarray, int]:
+        """Round half to even and saturate to the activation format; returns (int64 array,
+        number of saturated values)."""
+        return quantize(values, self)
+
+    def to_real(self, q: np.ndarray) -> np.ndarray:
+        """Read activation integers as reals, q / 2**F_a."""
+        return np.asarray(q, dtype=np.float64) / self.scale
+
+    # -- names --------------------------------------------------------------------------------
+
+    @property
+    def spec(self) -> str:
+        """The short name :func:`parse_format` reads back: ``32``, ``20f8``, ``a27f15w18``,
+        ``a27f15w18f14-17-17-17-18``."""
+        if self.is_uniform:
+            return str(self.bits) if self.frac == default_frac(self.bits) else \
+                f"{self.bits}f{self.frac}"
+        out = f"a{self.bits}f{self.frac}w{self.weight_bits}"
+        if isinstance(self.weight_frac, int):
+            return out + f"f{self.weight_frac}"
+        if isinstance(self.weight_frac, tuple):
+            return out + "f" + "-".join(map(str, self.weight_frac))
+        return out
+
+    def __str__(self) -> str:
+        if self.is_uniform:
+            return f"W={self.bits},F={self.frac}"
+        if self.weight_frac is None:
+            fw = "default"
+        elif isinstance(self.weight_frac, int):
+            fw = str(self.weight_frac)
+        else:
+            fw = "/".join(map(str, self.weight_frac))
+        return f"W_a={self.bits},F_a={self.frac},W_w={self.weight_bits},F_w={fw}"
+
+
+def parse_format(text: str) -> FixedPoint:
+    """A FixedPoint from its short name (:attr:`FixedPoint.spec`, see :data:`SPEC_HELP`)."""
+    t = str(text).strip().lower()
+    m = _SPEC.fullmatch(t)
+    if not m:
+        raise InputError(f"number format {text!r} not understood; expected {SPEC_HELP}")
+    if m.group("w"):
+        return FixedPoint(int(m.group("w")), None if m.group("f") is None else int(m.group("f")))
+    fw = m.group("fw")
+    wfrac = None if fw is None else tuple(int(v) for v in re.split(r"[-.]", fw))
+    if wfrac is not None and len(wfrac) == 1:
+        wfrac = wfrac[0]
+    return FixedPoint(int(m.group("wa")), None if m.group("fa") is None else int(m.group("fa")),
+                      weight_bits=int(m.group("ww")), weight_frac=wfrac)
+
+
+def quantize(values: np.ndarray, fmt: FixedPoint | IntFormat) -> tuple[np.ndarray, int]:
+    """Quantize reals to ``fmt``'s integers (its activation format for a FixedPoint):
+    clip(round_half_even(v * 2**F)).
 
     Returns the int64 array (same shape) and how many elements saturated.
     """
@@ -117,11 +309,11 @@ def _split(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _exact_matmul_floor(
     x: np.ndarray, w_hi_lo: tuple[np.ndarray, np.ndarray], bias_shift: np.ndarray, frac: int
 ) -> np.ndarray:
-    """floor((x @ w.T + bias_shift) / 2**frac), exactly, for W <= 32-bit integer operands.
+    """floor((x @ w.T + bias_shift) / 2**frac), exactly, for integer operands of <= 32 bits.
 
     ``x``: (N, D_in) int64; ``w_hi_lo``: limbs of w (D_out, D_in); ``bias_shift``: (D_out,) int64
-    equal to bq << F. The result is int64; values far beyond 32 bits are clamped, which keeps
-    their sign and their saturation.
+    equal to bq << F_w,l (|bq << F_w,l| < 2**62); ``frac``: F_w,l. The result is int64; values
+    far beyond 32 bits are clamped, which keeps their sign and their saturation.
     """
     w_hi, w_lo = w_hi_lo
     x_hi, x_lo = _split(x)
@@ -143,12 +335,13 @@ def _exact_matmul_floor(
 
 @dataclass
 class SaturationStats:
-    """Saturation events of one fixed-point run, per layer.
+    """Saturation events of one fixed-point run, per layer, in one number format.
 
-    ``inputs``: point coordinates that saturated when quantized. ``weights[l]``/``biases[l]``:
-    parameters of layer l+1 that saturated. ``outputs_high[l]``/``outputs_low[l]``: layer outputs
-    (before ReLU) clipped at the top / bottom of the W-bit range, and ``outputs[l]`` how many
-    outputs layer l+1 produced in total.
+    ``fmt``: the format (its :attr:`FixedPoint.spec`). ``inputs``: point coordinates that
+    saturated when quantized. ``weights[l]``/``biases[l]``: parameters of layer l+1 that
+    saturated (weights in W_w bits at F_w,l, biases in the activation format).
+    ``outputs_high[l]``/``outputs_low[l]``: layer outputs (before ReLU) clipped at the top / bottom
+    of the W_a-bit range, and ``outputs[l]`` how many outputs layer l+1 produced in total.
     """
 
     inputs: int = 0
@@ -158,14 +351,19 @@ class SaturationStats:
     outputs_high: list[int] = field(default_factory=list)
     outputs_low: list[int] = field(default_factory=list)
     outputs: list[int] = field(default_factory=list)
+    fmt: str = ""
 
     def add(self, other: "SaturationStats") -> None:
-        """Count the events of another run of the same model into this one."""
+        """Count the events of another run of the same model and format into this one."""
         if not self.outputs:
             self.weights, self.biases = list(other.weights), list(other.biases)  # per model
             self.outputs_high = [0] * len(other.outputs)
             self.outputs_low = [0] * len(other.outputs)
             self.outputs = [0] * len(other.outputs)
+            self.fmt = other.fmt
+        elif other.fmt and self.fmt and other.fmt != self.fmt:
+            raise InputError(f"saturation counts of format {other.fmt} cannot join those of "
+                             f"{self.fmt}")
         self.inputs += other.inputs
         self.input_count += other.input_count
         for i in range(len(other.outputs)):
@@ -180,8 +378,9 @@ class SaturationStats:
         )
 
     def report(self) -> str:
-        """A small table, one row per layer, for humans sweeping bit widths."""
-        lines = [f"inputs: {self.inputs} of {self.input_count} coordinates saturated"]
+        """A small table, one row per layer, for humans sweeping number formats."""
+        head = f"format {self.fmt}: " if self.fmt else ""
+        lines = [f"{head}inputs: {self.inputs} of {self.input_count} coordinates saturated"]
         lines.append("layer  weights  biases  out>max  out<min  outputs")
         for i in range(len(self.outputs)):
             lines.append(
@@ -192,35 +391,41 @@ class SaturationStats:
 
 
 class QuantizedNet:
-    """Folded weights quantized to one fixed-point format, ready to run bit-exactly.
+    """Folded weights quantized to one number format, ready to run bit-exactly.
 
-    ``weights[l]``: (D_{l+1}, D_l) int64, ``biases[l]``: (D_{l+1},) int64.
+    ``fmt``: the format with every F_w,l resolved for this model (:meth:`FixedPoint.resolve`).
+    ``weights[l]``: (D_{l+1}, D_l) int64 in W_w bits at F_w,l; ``biases[l]``: (D_{l+1},) int64 in
+    the activation format (W_a bits at F_a).
     """
 
     def __init__(self, folded, fmt: FixedPoint):
-        self.fmt = fmt
         self.widths = tuple(int(d) for d in folded.widths)
         if max(self.widths) > MAX_LAYER_WIDTH:
             raise InputError(
                 f"layer widths {self.widths}: the fixed-point model supports widths up to "
                 f"{MAX_LAYER_WIDTH}"
             )
+        self.fmt = fmt.resolve(folded)
+        n = len(folded.weights)
+        self.weight_fracs = self.fmt.weight_fracs(n)
         self.weights: list[np.ndarray] = []
         self.biases: list[np.ndarray] = []
         self.weight_sat: list[int] = []
         self.bias_sat: list[int] = []
-        for w, b in zip(folded.weights, folded.biases):
-            wq, ws = quantize(w, fmt)
-            bq, bs = quantize(b, fmt)
+        for l, (w, b) in enumerate(zip(folded.weights, folded.biases)):
+            wq, ws = quantize(w, self.fmt.weight_format(l, n))
+            bq, bs = quantize(b, self.fmt)
             self.weights.append(wq)
             self.biases.append(bq)
             self.weight_sat.append(ws)
             self.bias_sat.append(bs)
-        self._bias_shift = [b << fmt.frac for b in self.biases]
-        # A layer whose worst-case sum |sum_j w x| + |b << F| stays below 2**53 is exact with one
-        # float64 product (W <= 20 on these widths); wider ones use the four-limb products.
-        self._direct = [w.shape[1] * (1 << (2 * fmt.bits - 2)) + (1 << (fmt.bits - 1 + fmt.frac))
-                        < (1 << 53) for w in self.weights]
+        # b has F_a fraction bits, the products F_a + F_w,l: b << F_w,l is b in the sum's units
+        self._bias_shift = [b << f for b, f in zip(self.biases, self.weight_fracs)]
+        # A layer whose worst-case sum |sum_j w x| + |b << F_w,l| stays below 2**53 is exact with
+        # one float64 product (W <= 20 on these widths); wider ones use the four-limb products.
+        wa, ww = self.fmt.bits, self.fmt.weight_bits
+        self._direct = [w.shape[1] * (1 << (wa + ww - 2)) + (1 << (wa - 1 + f)) < (1 << 53)
+                        for w, f in zip(self.weights, self.weight_fracs)]
         self._operands = [w.T.astype(np.float64) if direct else _split(w)
                           for w, direct in zip(self.weights, self._direct)]
 
@@ -232,16 +437,21 @@ class QuantizedNet:
     def feature_dim(self) -> int:
         return self.widths[-1]
 
+    def weight_format(self, l: int) -> IntFormat:
+        """The format of layer l's weights (0-based)."""
+        return self.fmt.weight_format(l, self.num_layers)
+
     def quantize_points(self, points: np.ndarray) -> tuple[np.ndarray, int]:
         return quantize(points, self.fmt)
 
     def layer(self, l: int, x: np.ndarray) -> tuple[np.ndarray, int, int]:
         """Run layer l (0-based) on integer inputs x (N, D_l); returns (y, n_high, n_low)."""
+        shift = self.weight_fracs[l]
         if self._direct[l]:
             acc = (x.astype(np.float64) @ self._operands[l]).astype(np.int64) + self._bias_shift[l]
-            y = acc >> self.fmt.frac
+            y = acc >> shift
         else:
-            y = _exact_matmul_floor(x, self._operands[l], self._bias_shift[l], self.fmt.frac)
+            y = _exact_matmul_floor(x, self._operands[l], self._bias_shift[l], shift)
         n_high = int(np.count_nonzero(y > self.fmt.qmax))
         n_low = int(np.count_nonzero(y < self.fmt.qmin))
         # saturate then ReLU: the lower clip is to 0 directly.
@@ -253,6 +463,7 @@ class QuantizedNet:
         """Global feature (K,) int64 of integer points (N, 3): the max over points, from 0."""
         phi = np.zeros(self.feature_dim, dtype=np.int64)
         if stats is not None:
+            stats.fmt = self.fmt.spec
             stats.weights = list(self.weight_sat)
             stats.biases = list(self.bias_sat)
             stats.outputs_high = [0] * self.num_layers
@@ -282,23 +493,27 @@ class QuantizedNet:
 
 def float_error_tolerance(folded, fmt: FixedPoint, points: np.ndarray,
                           sigmas: float = 6.0) -> np.ndarray:
-    """Per-feature tolerance for |phi_fixed - phi_float|, derived from W and F, (K,).
+    """Per-feature tolerance for |phi_fixed - phi_float|, derived from the formats, (K,).
 
     Propagates the mean and variance of the fixed-point error along the actual cloud. With x
     the float input of a layer and (mu, var) its input error, the pre-activation error is
         W' e + dW x + db + r,   r uniform in (-2**-F, 0]  (the floor shift)
     so mu' = W' mu + dW x + db - 2**-F / 2 and var' = (W' * W') var + 2**-2F / 12, with dW, db the
-    actual quantization errors of W', b' and inputs rounded to 2**-F (var 2**-2F / 12). A neuron
+    actual quantization errors of W' (W_w bits at F_w,l), b' and inputs rounded to 2**-F
+    (var 2**-2F / 12), F the activation fraction F_a (the floor shift's result has F_a bits). A neuron
     whose float pre-activation lies below -(|mu'| + sigmas * sd') is 0 in both (ReLU). The
     tolerance of a feature is the largest |mu| + sigmas * sd over the points. Valid while nothing
     saturates (the caller checks SaturationStats).
     """
+    fmt = fmt.resolve(folded)
     lsb = fmt.lsb
+    n = len(folded.weights)
     x = np.asarray(points, dtype=np.float64)
     mu = np.zeros_like(x)
     var = np.full_like(x, lsb * lsb / 12.0)
-    for w, b in zip(folded.weights, folded.biases):
-        dw = fmt.to_real(quantize(w, fmt)[0]) - w
+    for l, (w, b) in enumerate(zip(folded.weights, folded.biases)):
+        wf = fmt.weight_format(l, n)
+        dw = wf.to_real(quantize(w, wf)[0]) - w
         db = fmt.to_real(quantize(b, fmt)[0]) - b
         a = x @ w.T + b
         mu = mu @ w.T + x @ dw.T + db - 0.5 * lsb
