@@ -8,8 +8,10 @@
 
 #define PNLK_LIMIT_ADDR_WIDTH 8  // AXI4-Lite address bits: a 256-byte register window
 #define PNLK_LIMIT_MAX_LAYERS 8  // most layers L a core can be built with
-#define PNLK_LIMIT_MIN_BITS 16  // narrowest word width W
-#define PNLK_LIMIT_MAX_BITS 32  // widest word width W (one stream word per value)
+#define PNLK_LIMIT_MIN_BITS 16  // narrowest activation word width W_a (the uniform W)
+#define PNLK_LIMIT_MAX_BITS 32  // widest word width, activations W_a and weights W_w (one stream word per value)
+#define PNLK_LIMIT_MIN_WEIGHT_BITS 8  // narrowest weight word width W_w
+#define PNLK_LIMIT_MAX_WEIGHT_FRAC 31  // most weight fraction bits F_w,l of a layer (a bias b << F_w,l of W_a <= 32 bits then fits 63 bits)
 #define PNLK_LIMIT_MAX_DIM 4096  // widest layer D_l (16-bit configuration fields; the exact integer model is sized for it)
 
 #define PNLK_REG_AP_CTRL 0x00  // HLS ap_ctrl_hs block control
@@ -47,19 +49,25 @@
 #define PNLK_VERSION_MAJOR_W 8
 #define PNLK_VERSION_KIND_BIT 16
 #define PNLK_VERSION_KIND_W 8
-#define PNLK_REG_CFG_FORMAT 0x60  // fixed-point format and depth of this build
+#define PNLK_REG_CFG_FORMAT 0x60  // number formats and depth of this build (docs/fixed_point.md)
 #define PNLK_CFG_FORMAT_W_BIT 0
 #define PNLK_CFG_FORMAT_W_W 8
 #define PNLK_CFG_FORMAT_F_BIT 8
 #define PNLK_CFG_FORMAT_F_W 8
 #define PNLK_CFG_FORMAT_LAYERS_BIT 16
 #define PNLK_CFG_FORMAT_LAYERS_W 4
+#define PNLK_CFG_FORMAT_WW_BIT 24
+#define PNLK_CFG_FORMAT_WW_W 8
 #define PNLK_REG_CFG_DIM 0x68  // layer widths: CFG_DIM[l] = D_l for l = 0..L (D_0 = 3); 0 past L
 #define PNLK_REG_CFG_DIM_COUNT 9
 #define PNLK_REG_CFG_DIM_STRIDE 8
-#define PNLK_REG_CFG_PAR 0xB0  // multipliers per layer: CFG_PAR[l-1] = B_l for l = 1..L; 0 past L
+#define PNLK_REG_CFG_PAR 0xB0  // per layer: CFG_PAR[l-1] holds B_l and F_w,l of layer l = 1..L; 0 past L
 #define PNLK_REG_CFG_PAR_COUNT 8
 #define PNLK_REG_CFG_PAR_STRIDE 8
+#define PNLK_CFG_PAR_B_BIT 0
+#define PNLK_CFG_PAR_B_W 16
+#define PNLK_CFG_PAR_FW_BIT 16
+#define PNLK_CFG_PAR_FW_W 8
 
 #define PNLK_MODE_WEIGHTS 0
 #define PNLK_MODE_FEATURES 1

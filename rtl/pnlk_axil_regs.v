@@ -45,9 +45,11 @@ module pnlk_axil_regs (
     input  wire [63:0]          st_cycles,
     input  wire [7:0]           cfg_w,       // CFG_FORMAT fields
     input  wire [7:0]           cfg_f,
+    input  wire [7:0]           cfg_ww,
     input  wire [3:0]           cfg_layers,
     input  wire [32*(`PNLK_MAX_LAYERS+1)-1:0] cfg_dim,  // CFG_DIM[0..L_max]
-    input  wire [32*`PNLK_MAX_LAYERS-1:0]     cfg_par,  // CFG_PAR[0..L_max-1]
+    input  wire [16*`PNLK_MAX_LAYERS-1:0]     cfg_par,  // CFG_PAR[0..L_max-1].B
+    input  wire [8*`PNLK_MAX_LAYERS-1:0]      cfg_fw,   // CFG_PAR[0..L_max-1].FW
     input  wire [7:0]           cfg_kind
 );
 
@@ -231,6 +233,7 @@ always @(*) begin
             rmux[REG_CFG_FORMAT_W_BIT +: REG_CFG_FORMAT_W_W] = cfg_w;
             rmux[REG_CFG_FORMAT_F_BIT +: REG_CFG_FORMAT_F_W] = cfg_f;
             rmux[REG_CFG_FORMAT_LAYERS_BIT +: REG_CFG_FORMAT_LAYERS_W] = cfg_layers;
+            rmux[REG_CFG_FORMAT_WW_BIT +: REG_CFG_FORMAT_WW_W] = cfg_ww;
         end
         default: begin
             for (i = 0; i < REG_CFG_DIM_COUNT; i = i + 1) begin
@@ -239,7 +242,10 @@ always @(*) begin
             end
             for (i = 0; i < REG_CFG_PAR_COUNT; i = i + 1) begin
                 off = REG_CFG_PAR + i[ADDR_W-1:0] * REG_CFG_PAR_STRIDE;
-                if (raddr == off) rmux = cfg_par[32*i +: 32];
+                if (raddr == off) begin
+                    rmux[REG_CFG_PAR_B_BIT +: REG_CFG_PAR_B_W] = cfg_par[16*i +: 16];
+                    rmux[REG_CFG_PAR_FW_BIT +: REG_CFG_PAR_FW_W] = cfg_fw[8*i +: 8];
+                end
             end
         end
     endcase

@@ -7,15 +7,20 @@
 `include "pnlk_defs.vh"
 
 module pnlk_core #(
-    parameter W    = 32,                     // word width (LIMIT_MIN_BITS..LIMIT_MAX_BITS)
-    parameter F    = 15,                     // fraction bits
+    // number formats (docs/fixed_point.md); the uniform (W, F) has WW = W and every F_w,l = F
+    parameter W    = 32,                     // activation width W_a (LIMIT_MIN_BITS..LIMIT_MAX_BITS)
+    parameter F    = 15,                     // activation fraction bits F_a (CFG_FORMAT only)
+    parameter WW   = W,                      // weight width W_w (LIMIT_MIN_WEIGHT_BITS..)
     parameter L    = 5,                      // number of layers (1..`PNLK_MAX_LAYERS)
     // layer widths D_0..D_8, 16 bits each, D_0 in the LSBs (entries past L are 0)
     parameter [16*(`PNLK_MAX_LAYERS+1)-1:0] DIMS = {16'd0, 16'd0, 16'd0, 16'd1024, 16'd128,
                                                     16'd64, 16'd64, 16'd64, 16'd3},
     // multipliers B_1..B_8 per layer, 16 bits each, B_1 in the LSBs
     parameter [16*`PNLK_MAX_LAYERS-1:0] PAR = {16'd0, 16'd0, 16'd0, 16'd256, 16'd16, 16'd8,
-                                               16'd8, 16'd1}
+                                               16'd8, 16'd1},
+    // weight fraction bits F_w,1..F_w,8 per layer (each layer's floor shift), F_w,1 in the LSBs
+    parameter [16*`PNLK_MAX_LAYERS-1:0] FW = {16'd0, 16'd0, 16'd0, 16'd15, 16'd15, 16'd15,
+                                              16'd15, 16'd15}
 ) (
     input  wire         ap_clk,
     input  wire         ap_rst_n,
@@ -73,6 +78,10 @@ function integer par(input integer l);  // B_l, l = 1..L
     par = {16'd0, PAR[16*(l-1) +: 16]};
 endfunction
 
+function integer fw(input integer l);   // F_w,l, l = 1..L
+    fw = {16'd0, FW[16*(l-1) +: 16]};
+endfunction
+
 function integer weight_words(input integer n_layers);
     integer l;
     begin
@@ -104,14 +113,20 @@ initial begin
         $error("pnlk_core: D_0 must be 3 (x, y, z), got %0d", dim(0));
         $finish;
     end
-    if (W < LIMIT_MIN_BITS || W > LIMIT_MAX_BITS) begin
-        $error("pnlk_core: W=%0d must be %0d..%0d", W, LIMIT_MIN_BITS, LIMIT_MAX_BITS);
+    if (W < LIMIT_MIN_BITS || W > LIMIT_MAX_BITS || F < 0 || F > W - 2) begin
+        $error("pnlk_core: W=%0d must be %0d..%0d and F=%0d 0..W-2", W, LIMIT_MIN_BITS,
+               LIMIT_MAX_BITS, F);
+        $finish;
+    end
+    if (WW < LIMIT_MIN_WEIGHT_BITS || WW > LIMIT_MAX_BITS) begin
+        $error("pnlk_core: WW=%0d must be %0d..%0d", WW, LIMIT_MIN_WEIGHT_BITS, LIMIT_MAX_BITS);
         $finish;
     end
     for (ci = 1; ci <= L; ci = ci + 1) begin
-        if (dim(ci) < 1 || dim(ci) > LIMIT_MAX_DIM || par(ci) < 1) begin
-            $error("pnlk_core: layer %0d needs 1 <= D <= %0d and B >= 1 (D=%0d, B=%0d)", ci,
-                   LIMIT_MAX_DIM, dim(ci), par(ci));
+        if (dim(ci) < 1 || dim(ci) > LIMIT_MAX_DIM || par(ci) < 1 ||
+            fw(ci) > LIMIT_MAX_WEIGHT_FRAC) begin
+            $error("pnlk_core: layer %0d needs 1 <= D <= %0d, B >= 1 and F_w <= %0d (D=%0d, B=%0d, F_w=%0d)",
+                   ci, LIMIT_MAX_DIM, LIMIT_MAX_WEIGHT_FRAC, dim(ci), par(ci), fw(ci));
             $finish;
         end
     end
@@ -133,19 +148,23 @@ reg  [31:0] st_words_reg, st_crc_reg, st_points_reg;
 reg  [63:0] st_cycles_reg;
 
 wire [32*(`PNLK_MAX_LAYERS+1)-1:0] cfg_dim;
-wire [32*`PNLK_MAX_LAYERS-1:0]     cfg_par;
+wire [16*`PNLK_MAX_LAYERS-1:0]     cfg_par;
+wire [8*`PNLK_MAX_LAYERS-1:0]      cfg_fw;
 genvar gi;
 generate
     for (gi = 0; gi <= `PNLK_MAX_LAYERS; gi = gi + 1) begin : gen_cfg_dim
         assign cfg_dim[32*gi +: 32] = (gi <= L) ? {16'd0, DIMS[16*gi +: 16]} : 32'd0;
     end
     for (gi = 0; gi < `PNLK_MAX_LAYERS; gi = gi + 1) begin : gen_cfg_par
-        assign cfg_par[32*gi +: 32] = (gi < L) ? {16'd0, PAR[16*gi +: 16]} : 32'd0;
+        assign cfg_par[16*gi +: 16] = (gi < L) ? PAR[16*gi +: 16] : 16'd0;
+        assign cfg_fw[8*gi +: 8] = (gi < L) ? FW[16*gi +: 8] : 8'd0;
     end
 endgenerate
 
 localparam [7:0] W_BYTE = W[7:0];
 localparam [7:0] F_BYTE = F[7:0];
+localparam [7:0] WW_BYTE = WW[7:0];
+localparam integer LD_W = (W > WW) ? W : WW;  // bits of an upload word a layer takes
 localparam [3:0] L_NIB  = L[3:0];
 
 localparam [3:0] S_IDLE = 4'd0, S_WLOAD = 4'd1, S_CLEAR = 4'd2, S_EXTRACT = 4'd3,
@@ -192,9 +211,11 @@ pnlk_axil_regs u_regs (
     .st_cycles(st_cycles_reg),
     .cfg_w(W_BYTE),
     .cfg_f(F_BYTE),
+    .cfg_ww(WW_BYTE),
     .cfg_layers(L_NIB),
     .cfg_dim(cfg_dim),
     .cfg_par(cfg_par),
+    .cfg_fw(cfg_fw),
     .cfg_kind(KIND_RTL)
 );
 
@@ -250,7 +271,8 @@ generate
 
         pnlk_layer #(
             .W(W),
-            .F(F),
+            .F(fw(gi + 1)),
+            .WW(WW),
             .D_IN(dim(gi)),
             .D_OUT(dim(gi + 1)),
             .B(par(gi + 1)),
@@ -261,7 +283,7 @@ generate
             .rst(rst),
             .load_start(load_start),
             .load_en(load_en[gi]),
-            .load_data(s_axis_TDATA[W-1:0]),
+            .load_data(s_axis_TDATA[LD_W-1:0]),
             .load_last(load_last[gi]),
             .flow_reset(flow_reset),
             .x_we(x_we[gi]),

@@ -1,5 +1,9 @@
 // One PointNet layer engine: FC with B parallel exact MACs, bias, floor shift, saturation, ReLU.
 //
+// Number formats (docs/fixed_point.md): activations (inputs, outputs, biases) are W-bit words,
+// weights WW-bit words; F is this layer's weight fraction F_w,l, its only shift: acc = sum w*x +
+// (b << F), y = relu(sat_W(acc >>> F)). Products are W x WW bits, accumulators ACC_W bits.
+//
 // The layer owns its weight and bias memories (one bank per lane, loaded in mode 0) and its
 // input buffer of NBANK point slots, which the upstream stage fills and commits. Lane b computes
 // neurons n = g*B + b for groups g = 0..G-1, one input per cycle, so a point takes
@@ -11,15 +15,18 @@
 `default_nettype none
 
 module pnlk_layer #(
-    parameter W     = 32,                    // word width
-    parameter F     = 15,                    // fraction bits
+    parameter W     = 32,                    // activation word width W_a (inputs, outputs, biases)
+    parameter F     = 15,                    // weight fraction bits F_w,l: the floor shift
+    parameter WW    = W,                     // weight word width W_w
     parameter D_IN  = 64,                    // inputs per point
     parameter D_OUT = 64,                    // outputs (neurons) per point
     parameter B     = 8,                     // parallel multipliers (lanes)
     parameter LAST  = 0,                     // 1: group results to the max-pool, 0: next layer
     parameter IDX_W = 16,                    // width of neuron / input indices
     parameter G     = D_OUT / B,             // neuron groups per point
-    parameter ACC_W = 2 * W + $clog2(D_IN + 1)  // exact accumulator width
+    parameter LD_W  = (W > WW) ? W : WW,     // upload word bits used: a weight or a bias
+    // exact accumulator width: D_IN products of W + WW bits and the bias of W + F bits
+    parameter ACC_W = ((W + WW > W + F + 1) ? W + WW : W + F + 1) + $clog2(D_IN + 1)
 ) (
     input  wire                 clk,
     input  wire                 rst,
@@ -27,7 +34,7 @@ module pnlk_layer #(
     // weight upload: one word per load_en, in protocol order (W' row-major, then b')
     input  wire                 load_start,
     input  wire                 load_en,
-    input  wire [W-1:0]         load_data,
+    input  wire [LD_W-1:0]      load_data,   // a weight (low WW bits) or a bias (low W bits)
     output wire                 load_last,   // the word offered now is this layer's last
 
     // flow control reset at the start of each extraction
@@ -84,8 +91,8 @@ initial begin
         $error("pnlk_layer: B=%0d > D_IN=%0d: the serializer could not keep up", B, D_IN);
         $finish;
     end
-    if (F > W - 2) begin
-        $error("pnlk_layer: F=%0d must be at most W-2=%0d", F, W - 2);
+    if (F < 0 || F > 31 || W > 32 || WW > 32 || WW < 2) begin
+        $error("pnlk_layer: F=%0d must be 0..31, W=%0d and WW=%0d at most 32", F, W, WW);
         $finish;
     end
 end
@@ -278,7 +285,7 @@ always @(posedge clk) begin
     end
 end
 
-// floor shift, saturate to W bits, ReLU (computed once per neuron, when it is finished)
+// floor shift by F, saturate to W bits, ReLU (computed once per neuron, when it is finished)
 function [W-1:0] relu_sat(input signed [ACC_W-1:0] a);
     reg signed [ACC_W-1:0] sh;
     begin
@@ -296,31 +303,32 @@ endfunction
 // ------------------------------------------------------------------------------------------
 // lanes
 
-wire [B*W-1:0] lane_y;                       // relu(sat(acc >> F)) of every lane, registered
+wire [B*W-1:0] lane_y;                       // relu(sat(acc >>> F)) of every lane, registered
+localparam PROD_W = W + WW;                  // a signed W x WW product
 
 genvar b;
 generate
     for (b = 0; b < B; b = b + 1) begin : gen_lane
-        reg [W-1:0] wmem [0:WDEPTH-1];
+        reg [WW-1:0] wmem [0:WDEPTH-1];
         reg [W-1:0] bmem [0:G-1];
-        reg signed [W-1:0]     w_q;
-        reg signed [W-1:0]     bias_q;
-        reg signed [W-1:0]     bias2;
-        reg signed [2*W-1:0]   prod;
+        reg signed [WW-1:0]     w_q;
+        reg signed [W-1:0]      bias_q;
+        reg signed [W-1:0]      bias2;
+        reg signed [PROD_W-1:0] prod;
         reg [W-1:0]            y_q;
 
         wire lane_we = load_en && (ld_lane_reg == b);
 
         always @(posedge clk) begin
             if (lane_we && !ld_phase_reg) begin
-                wmem[ld_waddr] <= load_data;
+                wmem[ld_waddr] <= load_data[WW-1:0];
             end
             w_q <= wmem[wbase_reg + j_reg[WA_W-1:0]];
         end
 
         always @(posedge clk) begin
             if (lane_we && ld_phase_reg) begin
-                bmem[ld_grp_reg[BA_W-1:0]] <= load_data;
+                bmem[ld_grp_reg[BA_W-1:0]] <= load_data[W-1:0];
             end
             bias_q <= bmem[g_reg[BA_W-1:0]];
         end
@@ -343,14 +351,15 @@ generate
             end
             always @(posedge clk) begin
                 if (s2_valid) begin
-                    acc <= (s2_first ? bias_sh : acc) + {{(ACC_W - 2 * W){prod[2*W-1]}}, prod};
+                    acc <= (s2_first ? bias_sh : acc) + {{(ACC_W - PROD_W){prod[PROD_W-1]}}, prod};
                 end
             end
             assign acc_full = acc;
         end else begin : gen_acc_split
             // the same ACC_W-bit accumulator kept as {acc_hi, acc_lo}: a 64-bit add whose carry
             // and the product's sign update the top bits. Exactly a wide adder in hardware, but
-            // native 64-bit arithmetic in the simulator.
+            // native 64-bit arithmetic in the simulator. The product (W + WW <= 64 bits) and the
+            // shifted bias (W + F <= 63 bits) are sign-extended 64-bit words.
             localparam HI_W = ACC_W - 64;
             reg [63:0]     acc_lo;
             reg [HI_W-1:0] acc_hi;
@@ -361,8 +370,8 @@ generate
             end else begin : gen_nosh
                 assign bias_lo = {{(64 - W){bias2[W-1]}}, bias2};
             end
-            if (2 * W < 64) begin : gen_ext
-                assign prod_lo = {{(64 - 2 * W){prod[2*W-1]}}, prod};
+            if (PROD_W < 64) begin : gen_ext
+                assign prod_lo = {{(64 - PROD_W){prod[PROD_W-1]}}, prod};
             end else begin : gen_noext
                 assign prod_lo = prod;
             end
@@ -374,7 +383,7 @@ generate
                 if (s2_valid) begin
                     acc_lo <= sum_lo;
                     acc_hi <= base_hi + {{(HI_W - 1){1'b0}}, carry}
-                              - {{(HI_W - 1){1'b0}}, prod[2*W-1]};
+                              - {{(HI_W - 1){1'b0}}, prod[PROD_W-1]};
                 end
             end
             assign acc_full = {acc_hi, acc_lo};

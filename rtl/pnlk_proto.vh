@@ -1,7 +1,9 @@
 // pnlk protocol constants: generated from pysw/pnlk/hw/regmap.json by `pnlk regmap --write`; do not edit
 
-localparam integer LIMIT_MIN_BITS = 16;  // narrowest word width W
-localparam integer LIMIT_MAX_BITS = 32;  // widest word width W (one stream word per value)
+localparam integer LIMIT_MIN_BITS = 16;  // narrowest activation word width W_a (the uniform W)
+localparam integer LIMIT_MAX_BITS = 32;  // widest word width, activations W_a and weights W_w (one stream word per value)
+localparam integer LIMIT_MIN_WEIGHT_BITS = 8;  // narrowest weight word width W_w
+localparam integer LIMIT_MAX_WEIGHT_FRAC = 31;  // most weight fraction bits F_w,l of a layer (a bias b << F_w,l of W_a <= 32 bits then fits 63 bits)
 localparam integer LIMIT_MAX_DIM = 4096;  // widest layer D_l (16-bit configuration fields; the exact integer model is sized for it)
 
 localparam [31:0] MODE_WEIGHTS = 32'd0;

@@ -39,16 +39,22 @@ localparam integer REG_VERSION_MAJOR_BIT = 8;
 localparam integer REG_VERSION_MAJOR_W = 8;
 localparam integer REG_VERSION_KIND_BIT = 16;
 localparam integer REG_VERSION_KIND_W = 8;
-localparam [7:0] REG_CFG_FORMAT = 8'h60;  // fixed-point format and depth of this build
+localparam [7:0] REG_CFG_FORMAT = 8'h60;  // number formats and depth of this build (docs/fixed_point.md)
 localparam integer REG_CFG_FORMAT_W_BIT = 0;
 localparam integer REG_CFG_FORMAT_W_W = 8;
 localparam integer REG_CFG_FORMAT_F_BIT = 8;
 localparam integer REG_CFG_FORMAT_F_W = 8;
 localparam integer REG_CFG_FORMAT_LAYERS_BIT = 16;
 localparam integer REG_CFG_FORMAT_LAYERS_W = 4;
+localparam integer REG_CFG_FORMAT_WW_BIT = 24;
+localparam integer REG_CFG_FORMAT_WW_W = 8;
 localparam [7:0] REG_CFG_DIM = 8'h68;  // layer widths: CFG_DIM[l] = D_l for l = 0..L (D_0 = 3); 0 past L
 localparam integer REG_CFG_DIM_COUNT = 9;
 localparam [7:0] REG_CFG_DIM_STRIDE = 8'd8;
-localparam [7:0] REG_CFG_PAR = 8'hB0;  // multipliers per layer: CFG_PAR[l-1] = B_l for l = 1..L; 0 past L
+localparam [7:0] REG_CFG_PAR = 8'hB0;  // per layer: CFG_PAR[l-1] holds B_l and F_w,l of layer l = 1..L; 0 past L
 localparam integer REG_CFG_PAR_COUNT = 8;
 localparam [7:0] REG_CFG_PAR_STRIDE = 8'd8;
+localparam integer REG_CFG_PAR_B_BIT = 0;
+localparam integer REG_CFG_PAR_B_W = 16;
+localparam integer REG_CFG_PAR_FW_BIT = 16;
+localparam integer REG_CFG_PAR_FW_W = 8;

@@ -19,7 +19,7 @@ from cocotb.triggers import ClockCycles, RisingEdge, with_timeout
 import cocotb
 from pnlk.hw import protocol
 from pnlk.model import load_weights, random_weights
-from pnlk.quant import QuantizedNet, SaturationStats, float_error_tolerance
+from pnlk.quant import QuantizedNet, SaturationStats, fit_weight_fractions, float_error_tolerance
 from pnlk.hw.config import CoreConfig
 from pnlk_tb import CoreBench
 
@@ -32,7 +32,9 @@ TEST_TIMEOUT_MS = 200
 def _model():
     if CFG.get("weights"):
         return load_weights(CFG["weights"])
-    return random_weights(CORE.widths, seed=CFG.get("seed", 0))
+    w = random_weights(CORE.widths, seed=CFG.get("seed", 0))
+    # a mixed core is built for its F_w,l: random layers scaled to them (exactly, by 2**k)
+    return w if CORE.is_uniform else fit_weight_fractions(w, CORE.fmt)
 
 
 WEIGHTS = _model() if CORE else None
@@ -133,11 +135,15 @@ async def registers_reset_and_access(dut):
     assert (tb.field("VERSION", "MAJOR", ver), tb.field("VERSION", "MINOR", ver)) == rm.protocol_version
     fmt = await tb.read("CFG_FORMAT")
     assert (tb.field("CFG_FORMAT", "W", fmt), tb.field("CFG_FORMAT", "F", fmt),
-            tb.field("CFG_FORMAT", "LAYERS", fmt)) == (CORE.bits, CORE.frac, CORE.num_layers)
+            tb.field("CFG_FORMAT", "LAYERS", fmt), tb.field("CFG_FORMAT", "WW", fmt)) == \
+        (CORE.bits, CORE.frac, CORE.num_layers, CORE.weight_bits)
     dims = [await tb.read("CFG_DIM", i) for i in range(rm["CFG_DIM"].count)]
     pars = [await tb.read("CFG_PAR", i) for i in range(rm["CFG_PAR"].count)]
     assert dims == list(CORE.widths) + [0] * (len(dims) - len(CORE.widths)), dims
-    assert pars == list(CORE.par) + [0] * (len(pars) - len(CORE.par)), pars
+    pad = [0] * (len(pars) - len(CORE.par))
+    assert [tb.field("CFG_PAR", "B", v) for v in pars] == list(CORE.par) + pad, pars
+    assert [tb.field("CFG_PAR", "FW", v) for v in pars] == list(CORE.weight_frac) + pad, pars
+    assert all(v >> 24 == 0 for v in pars), pars
     # read/write registers keep what is written; byte strobes are honoured
     await tb.write("NUM_POINTS", 0x12345678)
     await tb.write("MODE", 0xA5A5_0001)
@@ -290,8 +296,8 @@ async def features_bit_exact(dut):
             f"N={n}: feature {int(np.argmax(err - tol))} differs from torch by "
             f"{err.max():.3g} > tolerance {tol[np.argmax(err - tol)]:.3g}")
         worst, worst_tol = max(worst, float(err.max())), max(worst_tol, float(tol.max()))
-        dut._log.info("cloud %d (N=%d): bit-exact; max |rtl - torch| = %.3g <= tol %.3g (W=%d)",
-                      i, n, err.max(), tol.max(), CORE.bits)
+        dut._log.info("cloud %d (N=%d): bit-exact; max |rtl - torch| = %.3g <= tol %.3g (%s)",
+                      i, n, err.max(), tol.max(), CORE.describe_format())
     record("bitexact_clouds", len(sizes) + 1)
     record("max_err_vs_torch", worst)
     record("tolerance_vs_torch", worst_tol)
@@ -299,14 +305,16 @@ async def features_bit_exact(dut):
 
 @cocotb.test(timeout_time=TEST_TIMEOUT_MS, timeout_unit="ms")
 async def extreme_values_bit_exact(dut):
-    """Full-scale weights and coordinates: accumulators near 2**(2W + log2 D), saturation."""
+    """Full-scale weights and coordinates: accumulators near 2**(W_a + W_w + log2 D),
+    saturation."""
     global QNET
     fmt = CORE.fmt
     folded = WEIGHTS.fold()
     rng = np.random.default_rng(21)
+    top = [fmt.weight_format(l, CORE.num_layers).max_real for l in range(CORE.num_layers)]
     big = type(folded)(
-        weights=[np.clip(rng.normal(0, 1, w.shape) * fmt.max_real, -fmt.max_real, fmt.max_real)
-                 for w in folded.weights],
+        weights=[np.clip(rng.normal(0, 1, w.shape) * t, -t, t)
+                 for w, t in zip(folded.weights, top)],
         biases=[rng.uniform(-1, 1, b.shape) * fmt.max_real for b in folded.biases])
     saved, QNET = QNET, QuantizedNet(big, fmt)
     try:

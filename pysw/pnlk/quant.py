@@ -259,16 +259,22 @@ class FixedPoint:
             return out + "f" + "-".join(map(str, self.weight_frac))
         return out
 
-    def __str__(self) -> str:
+    def describe(self, sep: str = " ") -> str:
+        """``W=32 F=15`` (uniform) or ``W_a=27 F_a=15 W_w=18 F_w=14/17/17/17/18`` (F_w=default
+        while the model decides them)."""
         if self.is_uniform:
-            return f"W={self.bits},F={self.frac}"
+            return f"W={self.bits}{sep}F={self.frac}"
         if self.weight_frac is None:
             fw = "default"
         elif isinstance(self.weight_frac, int):
             fw = str(self.weight_frac)
         else:
             fw = "/".join(map(str, self.weight_frac))
-        return f"W_a={self.bits},F_a={self.frac},W_w={self.weight_bits},F_w={fw}"
+        return sep.join((f"W_a={self.bits}", f"F_a={self.frac}", f"W_w={self.weight_bits}",
+                         f"F_w={fw}"))
+
+    def __str__(self) -> str:
+        return self.describe(",")
 
 
 def parse_format(text: str) -> FixedPoint:
@@ -299,6 +305,27 @@ def quantize(values: np.ndarray, fmt: FixedPoint | IntFormat) -> tuple[np.ndarra
     scaled = np.rint(v * fmt.scale)  # np.rint rounds half to even
     n_sat = int(np.count_nonzero(scaled > fmt.qmax) + np.count_nonzero(scaled < fmt.qmin))
     return np.clip(scaled, fmt.qmin, fmt.qmax).astype(np.int64), n_sat
+
+
+def fit_weight_fractions(weights, fmt: FixedPoint):
+    """A copy of ``weights`` (raw :class:`pnlk.model.Weights`) with each layer's FC weights
+    scaled by a power of two, so that the default rule gives ``fmt``'s F_w,l on it: a model at
+    full scale in every layer of a core built for those fractions (the regressions' random
+    models). Scaling by 2**k is exact in the fold, and the float network scales with it."""
+    import copy
+
+    n = len(weights.layers)
+    want = fmt.weight_fracs(n)
+    out = copy.deepcopy(weights)
+    for layer, w_fold, f in zip(out.layers, weights.fold().weights, want):
+        k = default_weight_frac(w_fold, fmt.weight_bits) - f
+        layer.weight = np.asarray(layer.weight, dtype=np.float64) * 2.0 ** k
+    got = tuple(default_weight_frac(w, fmt.weight_bits) for w in out.fold().weights)
+    if got != want:
+        raise InputError(f"cannot scale the weights to F_w,l = {want} (got {got})")
+    if out.meta is not None:
+        out.meta = {**out.meta, "scaled_to": fmt.spec}
+    return out
 
 
 def _split(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,7 @@ Simulator-free, so the driver imports it on a PYNQ board.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from ..errors import InputError
 from ..quant import FixedPoint
@@ -30,8 +30,14 @@ def _positive_ints(values, what: str) -> tuple[int, ...]:
 
 @dataclass(frozen=True)
 class CoreConfig:
-    """One build of the core: widths D_0 = 3, D_1..D_L; B_1..B_L multipliers; W-bit words, F
-    fraction bits (default W/2 - 1).
+    """One build of the core: widths D_0 = 3, D_1..D_L; B_1..B_L multipliers; the number formats.
+
+    ``bits``, ``frac``: the activation format W_a, F_a (default W/2 - 1); ``weight_bits``: W_w
+    (default W_a); ``weight_frac``: F_w,1..F_w,L (default F_a for every layer; one int means
+    every layer). Without the weight fields the core is uniform, W_w = W_a = W and
+    F_w,l = F_a = F, and ``CoreConfig(name, widths, par, W)`` is what it always was. A core is
+    built for fixed F_w,l (they are the layers' shifts), so they are concrete here; a model's
+    default ones come from :func:`config_for` (docs/fixed_point.md).
 
     The rules, the same for the RTL and the HLS core: 1 <= L <= max_layers; every D_l >= 1 and at
     most max_dim; B_l divides D_l; and a hidden layer (l < L) has B_l <= D_{l-1}, because its
@@ -44,10 +50,11 @@ class CoreConfig:
     bits: int = 32
     frac: int | None = None
     description: str = ""
+    weight_bits: int | None = None
+    weight_frac: int | tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         rm = regmap()
-        fmt = FixedPoint(self.bits, self.frac)
         widths = _positive_ints(self.widths, f"{self.name}: widths")
         par = _positive_ints(self.par, f"{self.name}: multipliers per layer")
         max_layers, max_dim = rm.max_layers, rm.limit("max_dim")
@@ -66,16 +73,33 @@ class CoreConfig:
             if l < len(par) and b > d_in:
                 raise InputError(f"{self.name}: hidden layer {l}: B={b} may not exceed "
                                  f"D_{l - 1}={d_in}")
+        wfrac = tuple(self.weight_frac) if isinstance(self.weight_frac, list) else \
+            self.weight_frac
+        try:
+            act = FixedPoint(self.bits, self.frac)
+            fmt = FixedPoint(act.bits, act.frac,
+                             act.bits if self.weight_bits is None else self.weight_bits,
+                             act.frac if wfrac is None else wfrac)
+            fracs = fmt.weight_fracs(len(par))
+        except InputError as e:
+            raise InputError(f"{self.name}: {e}") from None
         object.__setattr__(self, "widths", widths)
         object.__setattr__(self, "par", par)
         object.__setattr__(self, "bits", fmt.bits)
         object.__setattr__(self, "frac", fmt.frac)
+        object.__setattr__(self, "weight_bits", fmt.weight_bits)
+        object.__setattr__(self, "weight_frac", fracs)
 
     # -- what it is ---------------------------------------------------------------------------
 
     @property
     def fmt(self) -> FixedPoint:
-        return FixedPoint(self.bits, self.frac)
+        """The number formats (every F_w,l resolved)."""
+        return FixedPoint(self.bits, self.frac, self.weight_bits, self.weight_frac)
+
+    @property
+    def is_uniform(self) -> bool:
+        return self.fmt.is_uniform
 
     @property
     def num_layers(self) -> int:
@@ -100,21 +124,51 @@ class CoreConfig:
 
         return weight_word_count(self.widths)
 
+    def acc_bits(self) -> list[int]:
+        """Each layer's exact accumulator width, max(W_a + W_w, W_a + F_w,l + 1) +
+        ceil(log2(D_{l-1} + 1)) (docs/fixed_point.md); the RTL and HLS cores use the same."""
+        return [max(self.bits + self.weight_bits, self.bits + f + 1) + (d_in).bit_length()
+                for d_in, f in zip(self.widths[:-1], self.weight_frac)]
+
+    @property
+    def format_slug(self) -> str:
+        """The formats in a name: ``w32f15`` (uniform), ``a27f15w18f14-17-17-17-18``."""
+        if self.is_uniform:
+            return f"w{self.bits}f{self.frac}"
+        return (f"a{self.bits}f{self.frac}w{self.weight_bits}f"
+                + "-".join(map(str, self.weight_frac)))
+
     @property
     def slug(self) -> str:
         """A name made of the configuration itself (build directories, file names)."""
-        return (f"w{self.bits}f{self.frac}_" + "-".join(map(str, self.widths)) + "_b"
+        return (f"{self.format_slug}_" + "-".join(map(str, self.widths)) + "_b"
                 + "-".join(map(str, self.par)))
+
+    def describe_format(self) -> str:
+        """``W=32 F=15`` or ``W_a=27 F_a=15 W_w=18 F_w=14/17/17/17/18``."""
+        return self.fmt.describe()
 
     def same_core(self, other: "CoreConfig") -> bool:
         """Whether ``other`` describes the same hardware (names and descriptions aside)."""
-        return (self.widths, self.par, self.bits, self.frac) == \
-            (other.widths, other.par, other.bits, other.frac)
+        return (self.widths, self.par, self.fmt) == (other.widths, other.par, other.fmt)
 
     def fits(self, widths, fmt: FixedPoint) -> bool:
-        """Whether a model of ``widths`` quantized to ``fmt`` runs on this core."""
-        return tuple(int(d) for d in widths) == self.widths and \
-            (fmt.bits, fmt.frac) == (self.bits, self.frac)
+        """Whether a model of ``widths`` quantized to ``fmt`` (its F_w,l resolved) runs on this
+        core."""
+        if tuple(int(d) for d in widths) != self.widths:
+            return False
+        return (fmt.bits, fmt.frac, fmt.weight_bits, fmt.weight_fracs(self.num_layers)) == \
+            (self.bits, self.frac, self.weight_bits, self.weight_frac)
+
+    def with_format(self, fmt: FixedPoint, name: str | None = None) -> "CoreConfig":
+        """This core's widths and multipliers in another (resolved) number format."""
+        fracs = fmt.weight_fracs(self.num_layers)
+        other = CoreConfig(self.name, self.widths, self.par, fmt.bits, fmt.frac,
+                           weight_bits=fmt.weight_bits, weight_frac=fracs)
+        if other.same_core(self):
+            return self
+        return replace(other, name=name or f"{self.name}@{other.format_slug}",
+                       description=f"{self.name}'s widths and B in {other.describe_format()}")
 
     # -- the cycle model ----------------------------------------------------------------------
 
@@ -150,17 +204,21 @@ class CoreConfig:
     # -- what the builds need -----------------------------------------------------------------
 
     def parameters(self) -> dict[str, str]:
-        """The Verilog parameters of ``pnlk_core`` (rtl/): W, F, L and the packed DIMS and PAR
-        (16 bits per entry, D_0 / B_1 in the least significant bits, 0 past L)."""
+        """The Verilog parameters of ``pnlk_core`` (rtl/): W, F (the activation format W_a,
+        F_a), WW (W_w), L and the packed DIMS, PAR and FW (F_w,l) (16 bits per entry, D_0 / B_1 /
+        F_w,1 in the least significant bits, 0 past L)."""
         ml = regmap().max_layers
         dims = list(self.widths) + [0] * (ml + 1 - len(self.widths))
         par = list(self.par) + [0] * (ml - len(self.par))
+        fw = list(self.weight_frac) + [0] * (ml - len(self.weight_frac))
         return {
             "W": str(self.bits),
             "F": str(self.frac),
+            "WW": str(self.weight_bits),
             "L": str(self.num_layers),
             "DIMS": f"{16 * (ml + 1)}'h" + "".join(f"{d:04X}" for d in reversed(dims)),
             "PAR": f"{16 * ml}'h" + "".join(f"{b:04X}" for b in reversed(par)),
+            "FW": f"{16 * ml}'h" + "".join(f"{f:04X}" for f in reversed(fw)),
         }
 
     def hls_defines(self) -> list[str]:
@@ -168,6 +226,8 @@ class CoreConfig:
         d = [f"-DPNLK_W={self.bits}", f"-DPNLK_F={self.frac}", f"-DPNLK_L={self.num_layers}"]
         d += [f"-DPNLK_D{l}={w}" for l, w in enumerate(self.widths[1:], start=1)]
         d += [f"-DPNLK_B{l}={b}" for l, b in enumerate(self.par, start=1)]
+        d += [f"-DPNLK_WW={self.weight_bits}"]
+        d += [f"-DPNLK_FW{l}={f}" for l, f in enumerate(self.weight_frac, start=1)]
         return d
 
     def tcl(self) -> str:
@@ -176,17 +236,18 @@ class CoreConfig:
         params = self.parameters()
         items = {
             "name": self.name, "slug": self.slug, "W": str(self.bits), "F": str(self.frac),
-            "L": str(self.num_layers), "dims": " ".join(map(str, self.widths)),
-            "par": " ".join(map(str, self.par)), "defines": " ".join(self.hls_defines()),
-            "rtl_dims": params["DIMS"], "rtl_par": params["PAR"],
+            "WW": str(self.weight_bits), "L": str(self.num_layers),
+            "dims": " ".join(map(str, self.widths)), "par": " ".join(map(str, self.par)),
+            "fw": " ".join(map(str, self.weight_frac)), "defines": " ".join(self.hls_defines()),
+            "rtl_dims": params["DIMS"], "rtl_par": params["PAR"], "rtl_fw": params["FW"],
         }
         body = " \\\n    ".join(f"{k} {{{v}}}" for k, v in items.items())
         return (f"# pnlk core configuration {self.name}: written by `pnlk config`, read by "
                 f"hls/pnlk_config.tcl\nset pnlk_cfg [dict create \\\n    {body}]\n")
 
     def summary(self) -> str:
-        return (f"{self.name}: widths {'-'.join(map(str, self.widths))}, W={self.bits} "
-                f"F={self.frac}, B={'/'.join(map(str, self.par))} ({self.multipliers} multipliers)")
+        return (f"{self.name}: widths {'-'.join(map(str, self.widths))}, {self.describe_format()}, "
+                f"B={'/'.join(map(str, self.par))} ({self.multipliers} multipliers)")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -236,6 +297,9 @@ def par_sparing_multipliers(widths, last_lanes: int = 128) -> tuple[int, ...]:
 PAPER_WIDTHS = (3, 64, 64, 64, 128, 1024)
 REVISITED_WIDTHS = (3, 64, 128, 1024)
 
+#: F_w,l of the packaged default model in W_w = 18 bits by the default rule (tests check it).
+PAPER_W18_FRACS = (14, 17, 17, 17, 18)
+
 CONFIGS: dict[str, CoreConfig] = {
     c.name: c
     for c in [
@@ -252,6 +316,10 @@ CONFIGS: dict[str, CoreConfig] = {
                    description="pnlk plan --board ultra96v2 --bits 20: 2048 cycles per point"),
         CoreConfig("ultra96v2-w32", PAPER_WIDTHS, (1, 1, 1, 2, 32), 32,
                    description="pnlk plan --board ultra96v2 --bits 32: 4096 cycles per point"),
+        CoreConfig("paper-a27w18", PAPER_WIDTHS, (1, 8, 8, 16, 256), 27, 15, weight_bits=18,
+                   weight_frac=PAPER_W18_FRACS,
+                   description="paper-w32's stages in a27f15w18: one DSP48E2 per multiplier, the "
+                               "packaged model's F_w,l"),
         CoreConfig("pnlk3-w32", REVISITED_WIDTHS, (1, 16, 128), 32,
                    description="the PointNetLK_Revisited 3-layer model, B=128 on FC(128,1024) as "
                                "in the paper"),
@@ -260,6 +328,16 @@ CONFIGS: dict[str, CoreConfig] = {
         CoreConfig("small-w32", (3, 8, 16, 32), (1, 2, 4), 32, description="small widths, W=32"),
         CoreConfig("small4-w24", (3, 6, 8, 16, 16), (3, 4, 8, 4), 24,
                    description="four small layers, W=24, uneven B"),
+        CoreConfig("small-a27w18", (3, 8, 16, 32), (1, 2, 4), 27, 15, weight_bits=18,
+                   weight_frac=(14, 17, 20),
+                   description="small widths in a27f15w18, F_w,l past W_w on the last layer"),
+        CoreConfig("small-a32w24", (3, 8, 16, 32), (1, 2, 4), 32, 20, weight_bits=24,
+                   weight_frac=(31, 14, 26),
+                   description="small widths, W_a=32 F_a=20, W_w=24, F_w,l from 14 to 31 "
+                               "(accumulators of 66, 60 and 64 bits)"),
+        CoreConfig("small-a16w24", (3, 8, 16, 32), (1, 2, 4), 16, 7, weight_bits=24,
+                   weight_frac=(24, 20, 22),
+                   description="small widths, weights wider than the activations"),
     ]
 }
 
@@ -271,7 +349,10 @@ def markdown_table() -> str:
     out = ["| name | widths | W, F | B per layer | multipliers | stage cycles per point | "
            "interval | |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for c in CONFIGS.values():
-        out.append(f"| `{c.name}` | {'-'.join(map(str, c.widths))} | {c.bits}, {c.frac} | "
+        fmt = (f"{c.bits}, {c.frac}" if c.is_uniform else
+               f"W_a={c.bits} F_a={c.frac}, W_w={c.weight_bits} F_w="
+               f"{'/'.join(map(str, c.weight_frac))}")
+        out.append(f"| `{c.name}` | {'-'.join(map(str, c.widths))} | {fmt} | "
                    f"{'/'.join(map(str, c.par))} | {c.multipliers} | "
                    f"{'/'.join(map(str, c.stage_cycles()))} | {c.ideal_interval} | "
                    f"{c.description} |")
@@ -285,33 +366,40 @@ def get_config(name: str) -> CoreConfig:
 
 
 def custom_config(widths, bits: int = 32, frac: int | None = None, par=None,
-                  name: str | None = None, description: str = "") -> CoreConfig:
+                  name: str | None = None, description: str = "",
+                  weight_bits: int | None = None, weight_frac=None) -> CoreConfig:
     """A configuration that is not in :data:`CONFIGS`; ``par`` defaults to
-    :func:`par_for_interval`. Its name says what it is unless ``name`` is given."""
+    :func:`par_for_interval`. Its name says what it is unless ``name`` is given. ``bits``,
+    ``frac``, ``weight_bits``, ``weight_frac`` as in :class:`CoreConfig` (concrete F_w,l)."""
     widths = tuple(int(d) for d in widths)
-    fmt = FixedPoint(bits, frac)
     if par is None:
         par = par_for_interval(widths)
         description = description or "balanced for this model"
     par = tuple(int(b) for b in par)
-    name = name or (f"w{'-'.join(map(str, widths))}-b{'-'.join(map(str, par))}"
-                    f"-W{fmt.bits}F{fmt.frac}")
-    return CoreConfig(name, widths, par, fmt.bits, fmt.frac, description=description)
+    probe = CoreConfig("custom", widths, par, bits, frac, weight_bits=weight_bits,
+                       weight_frac=weight_frac)
+    name = name or (f"w{'-'.join(map(str, widths))}-b{'-'.join(map(str, par))}-"
+                    + (f"W{probe.bits}F{probe.frac}" if probe.is_uniform else probe.format_slug))
+    return replace(probe, name=name, description=description)
 
 
-def config_for(widths, bits: int = 32, frac: int | None = None) -> CoreConfig:
-    """The named configuration that fits a model, or one balanced for it."""
-    fmt = FixedPoint(bits, frac)
+def config_for(widths, bits: int | FixedPoint = 32, frac: int | None = None) -> CoreConfig:
+    """The named configuration that fits a model, or one balanced for it. ``bits`` is W (with
+    ``frac``) or a resolved :class:`FixedPoint` (every F_w,l known: ``fmt.resolve(folded)``)."""
+    fmt = bits if isinstance(bits, FixedPoint) else FixedPoint(bits, frac)
     for c in CONFIGS.values():
         if c.fits(widths, fmt):
             return c
-    return custom_config(widths, fmt.bits, fmt.frac)
+    n = len(tuple(widths)) - 1
+    return custom_config(widths, fmt.bits, fmt.frac, weight_bits=fmt.weight_bits,
+                         weight_frac=fmt.weight_fracs(n))
 
 
 def resolve_config(config, widths, fmt: FixedPoint) -> CoreConfig:
-    """A CoreConfig from ``config`` (a CoreConfig, a name, or None: the one that fits the model)."""
+    """A CoreConfig from ``config`` (a CoreConfig, a name, or None: the one that fits the model;
+    ``fmt`` resolved, as :attr:`pnlk.quant.QuantizedNet.fmt` is)."""
     if config is None:
-        return config_for(widths, fmt.bits, fmt.frac)
+        return config_for(widths, fmt)
     if isinstance(config, CoreConfig):
         return config
     return get_config(str(config))

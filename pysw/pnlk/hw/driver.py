@@ -3,7 +3,8 @@
 It runs unchanged against the Verilator simulation and on a PYNQ board (numpy only):
 
     drv = CoreDriver(transport)             # reads and checks the identification registers
-    drv.check_model(widths, fmt)            # refuses weights the core was not built for
+    drv.check_model(widths, fmt)            # refuses weights the core was not built for (widths,
+                                            # W_a, F_a, W_w and every F_w,l)
     drv.load_weights(qnet)                  # mode 0, checks the CRC-carrying ack
     phi = drv.extract(points_q)             # mode 1, (N, 3) int -> (K,) int
     drv.last_cycles                         # the core's own cycle count of that operation
@@ -38,6 +39,7 @@ class CoreInfo:
 
     @property
     def bits(self) -> int:
+        """W_a: the width of the point and feature words."""
         return self.config.bits
 
     @property
@@ -51,7 +53,7 @@ class CoreInfo:
     def describe(self) -> str:
         c = self.config
         return (f"{regmap().kind_name(self.kind)} core v{self.version[0]}.{self.version[1]}, "
-                f"widths {'-'.join(map(str, c.widths))}, W={c.bits} F={c.frac}, "
+                f"widths {'-'.join(map(str, c.widths))}, {c.describe_format()}, "
                 f"B={'/'.join(map(str, c.par))}")
 
 
@@ -101,11 +103,14 @@ class CoreDriver:
             raise DeviceError(f"the core reports {layers} layers; its configuration registers "
                               "are not readable")
         widths = tuple(self._read("CFG_DIM", i) for i in range(layers + 1))
-        par = tuple(self._read("CFG_PAR", i) for i in range(layers))
+        pars = [self._read("CFG_PAR", i) for i in range(layers)]
         try:
-            config = CoreConfig("core", widths, par, self._field("CFG_FORMAT", "W", fmt),
+            config = CoreConfig("core", widths, [self._field("CFG_PAR", "B", v) for v in pars],
+                                self._field("CFG_FORMAT", "W", fmt),
                                 self._field("CFG_FORMAT", "F", fmt),
-                                description="read from the core's configuration registers")
+                                description="read from the core's configuration registers",
+                                weight_bits=self._field("CFG_FORMAT", "WW", fmt),
+                                weight_frac=[self._field("CFG_PAR", "FW", v) for v in pars])
         except InputError as e:
             raise DeviceError(f"the core's configuration registers describe no valid core: {e}") \
                 from None
@@ -116,17 +121,19 @@ class CoreDriver:
         return protocol.decode_status(*(self._read(r) for r in protocol.STATUS_REGISTERS))
 
     def check_model(self, widths, fmt: FixedPoint) -> None:
-        """Raise WeightsError unless the core was built for these widths, W and F."""
+        """Raise WeightsError unless the core was built for these widths and number formats
+        (``fmt`` with its F_w,l resolved, as :attr:`pnlk.quant.QuantizedNet.fmt`)."""
         core = self.info.config
         widths = tuple(int(d) for d in widths)
         if widths != core.widths:
             raise WeightsError(
                 f"the weights have widths {'-'.join(map(str, widths))} but the core was built "
                 f"for {'-'.join(map(str, core.widths))}; use a matching bitstream or model")
-        if (fmt.bits, fmt.frac) != (core.bits, core.frac):
+        if not fmt.resolved or not core.fits(widths, fmt):
             raise WeightsError(
-                f"the driver is set to W={fmt.bits} F={fmt.frac} but the core was built for "
-                f"W={core.bits} F={core.frac}")
+                f"the driver is set to {fmt.describe()} but the core was built for "
+                f"{core.describe_format()}; quantize the model to the core's formats or use a "
+                "matching bitstream")
 
     # -- operations ---------------------------------------------------------------------------
 

@@ -1,9 +1,12 @@
 """The word protocol of the core's AXI4-Stream ports (docs/protocol.md), as code.
 
-Every word carries one W-bit two's-complement value sign-extended to 32 bits.
+Every word carries one two's-complement value sign-extended to 32 bits: a weight in W_w bits,
+anything else (a bias, a coordinate, a feature) in the activation width W_a (W and W in the
+uniform format).
 
-* mode 0, weight initialisation: for each layer, W' row-major (D_l x D_{l-1}), then b' (D_l);
-  TLAST on the last word. Reply: one ack word (see :func:`expected_ack`).
+* mode 0, weight initialisation: for each layer, W' row-major (D_l x D_{l-1}, W_w-bit words at
+  F_w,l), then b' (D_l, W_a-bit words at F_a); TLAST on the last word. Reply: one ack word (see
+  :func:`expected_ack`).
 * mode 1, feature extraction of N points: x0 y0 z0 x1 ... (3N words), TLAST on the last.
   Reply: K words of the global feature, TLAST on the last.
 """
@@ -63,26 +66,30 @@ def weight_word_count(widths) -> int:
 
 
 def pack_weights(qnet) -> np.ndarray:
-    """The mode-0 frame of a :class:`pnlk.quant.QuantizedNet`: per layer W' row-major, then b'."""
+    """The mode-0 frame of a :class:`pnlk.quant.QuantizedNet`: per layer W' row-major (W_w-bit
+    values), then b' (W_a-bit values)."""
     parts = []
-    for w, b in zip(qnet.weights, qnet.biases):
-        parts.append(np.asarray(w, dtype=np.int64).ravel())
-        parts.append(np.asarray(b, dtype=np.int64).ravel())
-    return to_words(np.concatenate(parts), qnet.fmt.bits)
+    for l, (w, b) in enumerate(zip(qnet.weights, qnet.biases)):
+        parts.append(to_words(w, qnet.fmt.weight_bits))
+        parts.append(to_words(b, qnet.fmt.bits))
+    return np.concatenate(parts) if parts else np.zeros(0, dtype=np.uint32)
 
 
-def unpack_weights(words: np.ndarray, widths, bits: int) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Inverse of :func:`pack_weights`: (weights, biases) int64 lists."""
+def unpack_weights(words: np.ndarray, widths, bits: int,
+                   weight_bits: int | None = None) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Inverse of :func:`pack_weights`: (weights, biases) int64 lists; ``bits`` is W_a,
+    ``weight_bits`` W_w (default W_a)."""
     widths = [int(d) for d in widths]
+    weight_bits = bits if weight_bits is None else weight_bits
     n = weight_word_count(widths)
     if len(words) != n:
         raise InputError(f"a weight frame for widths {widths} has {n} words, got {len(words)}")
-    v = from_words(words, bits)
+    words = np.asarray(words, dtype=np.uint32)
     ws, bs, k = [], [], 0
     for a, b in zip(widths[:-1], widths[1:]):
-        ws.append(v[k:k + a * b].reshape(b, a))
+        ws.append(from_words(words[k:k + a * b], weight_bits).reshape(b, a))
         k += a * b
-        bs.append(v[k:k + b])
+        bs.append(from_words(words[k:k + b], bits))
         k += b
     return ws, bs
 

@@ -64,7 +64,9 @@ def format_summary(config: CoreConfig, results: Results, figures: dict) -> str:
         verdict = "bit-exact" if not results.failed else "see failures"
         lines.append(f"   features: {figures['bitexact_clouds']} clouds {verdict} vs pnlk.quant; "
                      f"max |rtl - torch| = {figures['max_err_vs_torch']:.3g} "
-                     f"(tolerance from W={config.bits}: {figures['tolerance_vs_torch']:.3g})")
+                     f"(tolerance from "
+                     f"{f'W={config.bits}' if config.is_uniform else config.describe_format()}: "
+                     f"{figures['tolerance_vs_torch']:.3g})")
     if "cycles_per_point" in figures:
         lines.append(f"   N={figures['perf_points']}: {figures['cycles_total']} cycles, "
                      f"{figures['cycles_per_point']:.1f} cycles/point steady state "
