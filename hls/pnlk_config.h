@@ -1,22 +1,27 @@
-// Build configuration of the HLS core: word format, layer widths and multipliers per layer.
+// Build configuration of the HLS core: number formats, layer widths and multipliers per layer.
 //
 // The values come from -D flags, written from the one description of a core configuration,
 // pnlk.hw.config (CoreConfig.hls_defines(); `pnlk config --tcl` hands them to hls/run_hls.tcl,
 // and the C-simulation build passes them to g++). Nothing here picks a default configuration:
 //
-//   PNLK_W       word width W
-//   PNLK_F       fraction bits F
+//   PNLK_W       activation width W_a (coordinates, hidden outputs, features, biases)
+//   PNLK_F       activation fraction bits F_a
+//   PNLK_WW      weight width W_w
 //   PNLK_L       number of layers L
 //   PNLK_D1..DL  layer widths D_1..D_L (D_0 = 3 is fixed)
 //   PNLK_B1..BL  parallel multipliers B_l of layer l
+//   PNLK_FW1..FWL  weight fraction bits F_w,l of layer l: its floor shift
+//
+// The uniform format (W, F) is PNLK_WW = PNLK_W and every PNLK_FWl = PNLK_F
+// (docs/fixed_point.md).
 //
 // The checks at the end and the static_asserts in pnlk_core.cpp guard what the code itself
 // assumes (the rules are pnlk.hw.config's: B_l divides D_l, a hidden layer has B_l <= D_{l-1}).
 #ifndef PNLK_CONFIG_H
 #define PNLK_CONFIG_H
 
-#if !defined(PNLK_W) || !defined(PNLK_F) || !defined(PNLK_L)
-#error "PNLK_W, PNLK_F and PNLK_L must be defined: use the -D flags of pnlk.hw.config (pnlk config)"
+#if !defined(PNLK_W) || !defined(PNLK_F) || !defined(PNLK_WW) || !defined(PNLK_L)
+#error "PNLK_W, PNLK_F, PNLK_WW and PNLK_L must be defined: use the -D flags of pnlk.hw.config (pnlk config)"
 #endif
 
 #if PNLK_L >= 1
@@ -84,6 +89,87 @@
 #define PNLK_B8 1
 #endif
 
+#if PNLK_L >= 1
+#if !defined(PNLK_FW1)
+#error "PNLK_FW1 must be defined for a core of 1 or more layers"
+#endif
+#if PNLK_FW1 < 0 || PNLK_FW1 > 31
+#error "PNLK_FW1 must be 0..31"
+#endif
+#else
+#define PNLK_FW1 0
+#endif
+#if PNLK_L >= 2
+#if !defined(PNLK_FW2)
+#error "PNLK_FW2 must be defined for a core of 2 or more layers"
+#endif
+#if PNLK_FW2 < 0 || PNLK_FW2 > 31
+#error "PNLK_FW2 must be 0..31"
+#endif
+#else
+#define PNLK_FW2 0
+#endif
+#if PNLK_L >= 3
+#if !defined(PNLK_FW3)
+#error "PNLK_FW3 must be defined for a core of 3 or more layers"
+#endif
+#if PNLK_FW3 < 0 || PNLK_FW3 > 31
+#error "PNLK_FW3 must be 0..31"
+#endif
+#else
+#define PNLK_FW3 0
+#endif
+#if PNLK_L >= 4
+#if !defined(PNLK_FW4)
+#error "PNLK_FW4 must be defined for a core of 4 or more layers"
+#endif
+#if PNLK_FW4 < 0 || PNLK_FW4 > 31
+#error "PNLK_FW4 must be 0..31"
+#endif
+#else
+#define PNLK_FW4 0
+#endif
+#if PNLK_L >= 5
+#if !defined(PNLK_FW5)
+#error "PNLK_FW5 must be defined for a core of 5 or more layers"
+#endif
+#if PNLK_FW5 < 0 || PNLK_FW5 > 31
+#error "PNLK_FW5 must be 0..31"
+#endif
+#else
+#define PNLK_FW5 0
+#endif
+#if PNLK_L >= 6
+#if !defined(PNLK_FW6)
+#error "PNLK_FW6 must be defined for a core of 6 or more layers"
+#endif
+#if PNLK_FW6 < 0 || PNLK_FW6 > 31
+#error "PNLK_FW6 must be 0..31"
+#endif
+#else
+#define PNLK_FW6 0
+#endif
+#if PNLK_L >= 7
+#if !defined(PNLK_FW7)
+#error "PNLK_FW7 must be defined for a core of 7 or more layers"
+#endif
+#if PNLK_FW7 < 0 || PNLK_FW7 > 31
+#error "PNLK_FW7 must be 0..31"
+#endif
+#else
+#define PNLK_FW7 0
+#endif
+#if PNLK_L >= 8
+#if !defined(PNLK_FW8)
+#error "PNLK_FW8 must be defined for a core of 8 or more layers"
+#endif
+#if PNLK_FW8 < 0 || PNLK_FW8 > 31
+#error "PNLK_FW8 must be 0..31"
+#endif
+#else
+#define PNLK_FW8 0
+#endif
+
 // Inputs per point of each layer (token pasting cannot compute l - 1).
 #define PNLK_D0 3
 #define PNLK_DIN1 PNLK_D0
@@ -100,6 +186,9 @@
 #endif
 #if PNLK_F < 0 || PNLK_F > PNLK_W - 2
 #error "PNLK_F must be 0..W-2"
+#endif
+#if PNLK_WW < 8 || PNLK_WW > 32
+#error "PNLK_WW must be 8..32"
 #endif
 #if PNLK_L < 1 || PNLK_L > 8
 #error "PNLK_L must be 1..8"

@@ -72,7 +72,7 @@ static_assert(PNLK_LIMIT_MAX_LAYERS == 8, "the core is written for at most 8 lay
     PNLK_IF5(X(5)) PNLK_IF6(X(6)) PNLK_IF7(X(7)) PNLK_IF8(X(8))
 
 // Weight and bias memories of layer l as parameters and as arguments.
-#define PNLK_WPARAM(l) , pnlk_data_t w##l[PNLK_D##l][PNLK_DIN##l], pnlk_data_t b##l[PNLK_D##l]
+#define PNLK_WPARAM(l) , pnlk_weight_t w##l[PNLK_D##l][PNLK_DIN##l], pnlk_data_t b##l[PNLK_D##l]
 #define PNLK_WARG(l) , w##l, b##l
 #define PNLK_WORDS_TERM(l) +PNLK_LAYER_WORDS(l)
 
@@ -82,11 +82,19 @@ static const unsigned WEIGHT_WORDS = 0 PNLK_LAYERS(PNLK_WORDS_TERM);
 // ------------------------------------------------------------------------------------------------
 // Helpers
 
-// A stream word carries a W-bit value sign-extended to 32 bits; the core takes the low W bits.
+// A stream word carries a value sign-extended to 32 bits; the core takes the low W_a bits of an
+// activation or a bias and the low W_w bits of a weight.
 static pnlk_data_t word_to_data(ap_uint<32> w) {
 #pragma HLS INLINE
     pnlk_data_t v;
     v.range(PNLK_W - 1, 0) = w.range(PNLK_W - 1, 0);
+    return v;
+}
+
+static pnlk_weight_t word_to_weight(ap_uint<32> w) {
+#pragma HLS INLINE
+    pnlk_weight_t v;
+    v.range(PNLK_WW - 1, 0) = w.range(PNLK_WW - 1, 0);
     return v;
 }
 
@@ -123,13 +131,23 @@ crc_bits:
     return c;
 }
 
-// y = max(clip_W(floor(acc / 2^F)), 0): the pnlk_data_t conversion does the floor (AP_TRN) and
-// the clip (AP_SAT); the ReLU follows.
-template <typename ACC>
+// y = max(clip_{W_a}(acc >> FW), 0): an arithmetic shift (the floor), then the clip to
+// [0, 2^(W_a-1) - 1], which is the saturation and the ReLU in one.
+template <int FW, typename ACC>
 static pnlk_data_t requantize_relu(ACC acc) {
 #pragma HLS INLINE
-    pnlk_data_t y = acc;
-    return y < 0 ? pnlk_data_t(0) : y;
+    const ACC qmax = (ACC(1) << (PNLK_W - 1)) - 1;
+    ACC sh = acc >> FW;
+    if (sh < 0) return pnlk_data_t(0);
+    if (sh > qmax) return pnlk_data_t(qmax);
+    return pnlk_data_t(sh);
+}
+
+// The bias in the accumulator's units: b (F_a fraction bits) << FW (F_a + F_w,l).
+template <int FW, typename ACC>
+static ACC bias_acc(pnlk_data_t b) {
+#pragma HLS INLINE
+    return ACC(b) << FW;
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -141,9 +159,10 @@ struct load_state {
     bool stop;          // TLAST seen: read nothing more
 };
 
-// Layer l's part of the frame: W' row-major (DOUT rows of DIN), then b' (DOUT).
+// Layer l's part of the frame: W' row-major (DOUT rows of DIN, W_w-bit words), then b' (DOUT,
+// W_a-bit words).
 template <int DIN, int DOUT>
-static void load_layer(pnlk_stream_t& in, pnlk_data_t w[DOUT][DIN], pnlk_data_t b[DOUT],
+static void load_layer(pnlk_stream_t& in, pnlk_weight_t w[DOUT][DIN], pnlk_data_t b[DOUT],
                        load_state& st) {
     int row = 0, col = 0;
 load_words:
@@ -151,9 +170,8 @@ load_words:
 #pragma HLS PIPELINE II=1
         if (st.stop) break;
         pnlk_axis_t word = in.read();
-        pnlk_data_t v = word_to_data(word.data);
         if (k < DOUT * DIN) {
-            w[row][col] = v;
+            w[row][col] = word_to_weight(word.data);
             if (col == DIN - 1) {
                 col = 0;
                 row++;
@@ -161,7 +179,7 @@ load_words:
                 col++;
             }
         } else {
-            b[k - DOUT * DIN] = v;
+            b[k - DOUT * DIN] = word_to_data(word.data);
         }
         st.crc = crc32_word(st.crc, word.data);
         st.count++;
@@ -255,13 +273,13 @@ flush:
 // One hidden layer: for each point token, DOUT/B groups of DIN cycles. The inputs are read during
 // group 0 (one per cycle, as they arrive) and kept for the other groups; the B results of a group
 // leave during the first B cycles of the next group, and the last group's after the point.
-template <int DIN, int DOUT, int B>
+template <int DIN, int DOUT, int B, int FW>
 static void hidden_layer(hls::stream<pnlk_data_t>& in, hls::stream<bool>& go_in,
-                         const pnlk_data_t w[DOUT][DIN], const pnlk_data_t b[DOUT],
+                         const pnlk_weight_t w[DOUT][DIN], const pnlk_data_t b[DOUT],
                          hls::stream<pnlk_data_t>& out, hls::stream<bool>& go_out) {
     static_assert(B >= 1 && DOUT % B == 0, "B_l must divide D_l");
     static_assert(B <= DIN, "hidden layer: B_l must not exceed D_{l-1}");
-    typedef typename pnlk_acc<DIN>::type acc_t;
+    typedef typename pnlk_acc<DIN, FW>::type acc_t;
     pnlk_data_t x[DIN];
     pnlk_data_t y[B];
     acc_t acc[B];
@@ -288,9 +306,9 @@ points:
                 for (int u = 0; u < B; u++) {
 #pragma HLS UNROLL
                     const int i = g * B + u;
-                    acc_t a = (j == 0) ? acc_t(b[i]) : acc[u];
+                    acc_t a = (j == 0) ? bias_acc<FW, acc_t>(b[i]) : acc[u];
                     acc[u] = a + w[i][j] * xj;
-                    if (j == DIN - 1) y[u] = requantize_relu(acc[u]);
+                    if (j == DIN - 1) y[u] = requantize_relu<FW>(acc[u]);
                 }
             }
         }
@@ -305,12 +323,12 @@ points:
 
 // The last layer with the max-pool folded in: phi starts at 0 for each extraction, every point's
 // outputs update it, and the K words of phi are the reply (TLAST on the last).
-template <int DIN, int DOUT, int B>
+template <int DIN, int DOUT, int B, int FW>
 static void output_layer(hls::stream<pnlk_data_t>& in, hls::stream<bool>& go_in,
-                         const pnlk_data_t w[DOUT][DIN], const pnlk_data_t b[DOUT],
+                         const pnlk_weight_t w[DOUT][DIN], const pnlk_data_t b[DOUT],
                          pnlk_stream_t& out) {
     static_assert(B >= 1 && DOUT % B == 0, "B_L must divide D_L");
-    typedef typename pnlk_acc<DIN>::type acc_t;
+    typedef typename pnlk_acc<DIN, FW>::type acc_t;
     const int PHI_BANKS = B > 1 ? B : 2;  // a cyclic partition needs a factor of 2 or more
     (void)PHI_BANKS;                      // used only by the pragmas
     pnlk_data_t x[DIN];
@@ -343,10 +361,10 @@ points:
                 for (int u = 0; u < B; u++) {
 #pragma HLS UNROLL
                     const int i = g * B + u;
-                    acc_t a = (j == 0) ? acc_t(b[i]) : acc[u];
+                    acc_t a = (j == 0) ? bias_acc<FW, acc_t>(b[i]) : acc[u];
                     acc[u] = a + w[i][j] * xj;
                     if (j == DIN - 1) {
-                        pnlk_data_t y = requantize_relu(acc[u]);
+                        pnlk_data_t y = requantize_relu<FW>(acc[u]);
                         if (y > phi[i]) phi[i] = y;
                     }
                 }
@@ -369,9 +387,9 @@ reply:
     PNLK_PRAGMA(HLS STREAM variable=x##l depth=dep) \
     PNLK_PRAGMA(HLS STREAM variable=g##l depth=4)
 #define PNLK_HIDDEN(l, p) \
-    hidden_layer<PNLK_DIN##l, PNLK_D##l, PNLK_B##l>(x##p, g##p, w##l, b##l, x##l, g##l)
+    hidden_layer<PNLK_DIN##l, PNLK_D##l, PNLK_B##l, PNLK_FW##l>(x##p, g##p, w##l, b##l, x##l, g##l)
 #define PNLK_OUTPUT(l, p) \
-    output_layer<PNLK_DIN##l, PNLK_D##l, PNLK_B##l>(x##p, g##p, w##l, b##l, out)
+    output_layer<PNLK_DIN##l, PNLK_D##l, PNLK_B##l, PNLK_FW##l>(x##p, g##p, w##l, b##l, out)
 
 static void extract(pnlk_stream_t& in, pnlk_stream_t& out, ap_uint<32> n,
                     bool weights_valid PNLK_LAYERS(PNLK_WPARAM), ap_uint<32>& words,
@@ -444,7 +462,10 @@ static void extract(pnlk_stream_t& in, pnlk_stream_t& out, ap_uint<32> n,
 // Top level
 
 #define PNLK_DIM_OR_0(l) (PNLK_L >= (l) ? PNLK_D##l : 0)
-#define PNLK_PAR_OR_0(l) (PNLK_L >= (l) ? PNLK_B##l : 0)
+// CFG_PAR[l-1]: B_l and F_w,l
+#define PNLK_PAR_OR_0(l) \
+    (PNLK_L >= (l) ? ((ap_uint<32>(PNLK_B##l) << PNLK_CFG_PAR_B_BIT) | \
+                      (ap_uint<32>(PNLK_FW##l) << PNLK_CFG_PAR_FW_BIT)) : ap_uint<32>(0))
 
 void pnlk_core(pnlk_stream_t& s_axis, pnlk_stream_t& m_axis, ap_uint<32> mode, ap_uint<32> num_points,
                PNLK_OUT(status), PNLK_OUT(words), PNLK_OUT(weight_crc), PNLK_OUT(points),
@@ -490,7 +511,7 @@ void pnlk_core(pnlk_stream_t& s_axis, pnlk_stream_t& m_axis, ap_uint<32> mode, a
     // Weight memories, loaded in mode 0 and kept between calls. Cyclic partitioning by B_l along
     // the neuron dimension gives each lane its own bank: lane u reads row g*B_l + u.
 #if PNLK_L >= 1
-    static pnlk_data_t w1[PNLK_D1][PNLK_DIN1];
+    static pnlk_weight_t w1[PNLK_D1][PNLK_DIN1];
     static pnlk_data_t b1[PNLK_D1];
 #if PNLK_B1 > 1
 #pragma HLS ARRAY_PARTITION variable=w1 type=cyclic factor=PNLK_B1 dim=1
@@ -498,7 +519,7 @@ void pnlk_core(pnlk_stream_t& s_axis, pnlk_stream_t& m_axis, ap_uint<32> mode, a
 #endif
 #endif
 #if PNLK_L >= 2
-    static pnlk_data_t w2[PNLK_D2][PNLK_DIN2];
+    static pnlk_weight_t w2[PNLK_D2][PNLK_DIN2];
     static pnlk_data_t b2[PNLK_D2];
 #if PNLK_B2 > 1
 #pragma HLS ARRAY_PARTITION variable=w2 type=cyclic factor=PNLK_B2 dim=1
@@ -506,7 +527,7 @@ void pnlk_core(pnlk_stream_t& s_axis, pnlk_stream_t& m_axis, ap_uint<32> mode, a
 #endif
 #endif
 #if PNLK_L >= 3
-    static pnlk_data_t w3[PNLK_D3][PNLK_DIN3];
+    static pnlk_weight_t w3[PNLK_D3][PNLK_DIN3];
     static pnlk_data_t b3[PNLK_D3];
 #if PNLK_B3 > 1
 #pragma HLS ARRAY_PARTITION variable=w3 type=cyclic factor=PNLK_B3 dim=1
@@ -514,7 +535,7 @@ void pnlk_core(pnlk_stream_t& s_axis, pnlk_stream_t& m_axis, ap_uint<32> mode, a
 #endif
 #endif
 #if PNLK_L >= 4
-    static pnlk_data_t w4[PNLK_D4][PNLK_DIN4];
+    static pnlk_weight_t w4[PNLK_D4][PNLK_DIN4];
     static pnlk_data_t b4[PNLK_D4];
 #if PNLK_B4 > 1
 #pragma HLS ARRAY_PARTITION variable=w4 type=cyclic factor=PNLK_B4 dim=1
@@ -522,7 +543,7 @@ void pnlk_core(pnlk_stream_t& s_axis, pnlk_stream_t& m_axis, ap_uint<32> mode, a
 #endif
 #endif
 #if PNLK_L >= 5
-    static pnlk_data_t w5[PNLK_D5][PNLK_DIN5];
+    static pnlk_weight_t w5[PNLK_D5][PNLK_DIN5];
     static pnlk_data_t b5[PNLK_D5];
 #if PNLK_B5 > 1
 #pragma HLS ARRAY_PARTITION variable=w5 type=cyclic factor=PNLK_B5 dim=1
@@ -530,7 +551,7 @@ void pnlk_core(pnlk_stream_t& s_axis, pnlk_stream_t& m_axis, ap_uint<32> mode, a
 #endif
 #endif
 #if PNLK_L >= 6
-    static pnlk_data_t w6[PNLK_D6][PNLK_DIN6];
+    static pnlk_weight_t w6[PNLK_D6][PNLK_DIN6];
     static pnlk_data_t b6[PNLK_D6];
 #if PNLK_B6 > 1
 #pragma HLS ARRAY_PARTITION variable=w6 type=cyclic factor=PNLK_B6 dim=1
@@ -538,7 +559,7 @@ void pnlk_core(pnlk_stream_t& s_axis, pnlk_stream_t& m_axis, ap_uint<32> mode, a
 #endif
 #endif
 #if PNLK_L >= 7
-    static pnlk_data_t w7[PNLK_D7][PNLK_DIN7];
+    static pnlk_weight_t w7[PNLK_D7][PNLK_DIN7];
     static pnlk_data_t b7[PNLK_D7];
 #if PNLK_B7 > 1
 #pragma HLS ARRAY_PARTITION variable=w7 type=cyclic factor=PNLK_B7 dim=1
@@ -546,7 +567,7 @@ void pnlk_core(pnlk_stream_t& s_axis, pnlk_stream_t& m_axis, ap_uint<32> mode, a
 #endif
 #endif
 #if PNLK_L >= 8
-    static pnlk_data_t w8[PNLK_D8][PNLK_DIN8];
+    static pnlk_weight_t w8[PNLK_D8][PNLK_DIN8];
     static pnlk_data_t b8[PNLK_D8];
 #if PNLK_B8 > 1
 #pragma HLS ARRAY_PARTITION variable=w8 type=cyclic factor=PNLK_B8 dim=1
@@ -598,7 +619,8 @@ void pnlk_core(pnlk_stream_t& s_axis, pnlk_stream_t& m_axis, ap_uint<32> mode, a
                (ap_uint<32>(PNLK_PROTO_MINOR) << PNLK_VERSION_MINOR_BIT);
     *cfg_format = (ap_uint<32>(PNLK_W) << PNLK_CFG_FORMAT_W_BIT) |
                   (ap_uint<32>(PNLK_F) << PNLK_CFG_FORMAT_F_BIT) |
-                  (ap_uint<32>(PNLK_L) << PNLK_CFG_FORMAT_LAYERS_BIT);
+                  (ap_uint<32>(PNLK_L) << PNLK_CFG_FORMAT_LAYERS_BIT) |
+                  (ap_uint<32>(PNLK_WW) << PNLK_CFG_FORMAT_WW_BIT);
     *cfg_dim_0 = PNLK_D0;
     *cfg_dim_1 = PNLK_DIM_OR_0(1);
     *cfg_dim_2 = PNLK_DIM_OR_0(2);

@@ -4,7 +4,6 @@
 #ifndef PNLK_CORE_H
 #define PNLK_CORE_H
 
-#include <ap_fixed.h>
 #include <ap_int.h>
 #include <hls_stream.h>
 
@@ -34,20 +33,23 @@ struct pnlk_axis_t {
 
 typedef hls::stream<pnlk_axis_t> pnlk_stream_t;
 
-// A W-bit value q read as q / 2^F. AP_TRN (towards minus infinity) and AP_SAT apply when a wider
-// value is converted to it: exactly the requantisation y = clip(acc >> F) of fixed_point.md.
-typedef ap_fixed<PNLK_W, PNLK_W - PNLK_F, AP_TRN, AP_SAT> pnlk_data_t;
+// The integers of docs/fixed_point.md. An activation (coordinate, hidden output, feature, bias)
+// is a W_a-bit q read as q / 2^F_a; a weight of layer l a W_w-bit w read as w / 2^F_w,l. The
+// datapath computes on the integers: F_a never enters it, F_w,l is each layer's shift.
+typedef ap_int<PNLK_W> pnlk_data_t;
+typedef ap_int<PNLK_WW> pnlk_weight_t;
 
 // ceil(log2(n)) for n >= 1, at compile time.
 constexpr int pnlk_clog2(int n) { return n <= 1 ? 0 : 1 + pnlk_clog2((n + 1) / 2); }
+constexpr int pnlk_max(int a, int b) { return a > b ? a : b; }
 
-// The exact accumulator of a layer with DIN inputs: products have 2W bits and 2F fraction bits;
-// D_in of them plus the bias (which has F fraction bits, i.e. b << F in units of 2^-2F) need at
-// most 2W + ceil(log2(D_in + 1)) bits, so nothing is rounded and nothing wraps.
-template <int DIN>
+// The exact accumulator of a layer with DIN inputs and shift FW: DIN products of W_a + W_w bits
+// and the bias b << FW (W_a + FW bits) need at most max(W_a + W_w, W_a + FW + 1) +
+// ceil(log2(D_in + 1)) bits, so nothing is rounded and nothing wraps.
+template <int DIN, int FW>
 struct pnlk_acc {
-    static const int WIDTH = 2 * PNLK_W + pnlk_clog2(DIN + 1);
-    typedef ap_fixed<WIDTH, WIDTH - 2 * PNLK_F> type;
+    static const int WIDTH = pnlk_max(PNLK_W + PNLK_WW, PNLK_W + FW + 1) + pnlk_clog2(DIN + 1);
+    typedef ap_int<WIDTH> type;
 };
 
 // One register output per read-only register of the map (s_axilite data at the offset, ap_vld at

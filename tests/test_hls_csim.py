@@ -156,6 +156,38 @@ def test_other_formats_bit_exact(csim, cfg, rng):
     _assert_feature(run.results[1], qnet.forward_int(pq), cfg.bits, points=40)
 
 
+# Mixed formats (docs/fixed_point.md): a27f15w18 on the 3-layer widths with a model's default
+# F_w,l, eight layers in a24f12w16 with F_w,l from 0 to 31, and weights wider than activations.
+MIXED_CFG = [
+    pytest.param(hls_config(REVISITED, 27, 15, weight_bits=18, weight_frac=(16, 18, 19)),
+                 id="3layer-a27w18"),
+    pytest.param(hls_config((3, 4, 8, 8, 6, 12, 4, 8, 16), 24, 12, weight_bits=16,
+                            weight_frac=(31, 0, 9, 14, 20, 15, 12, 16)), id="8layer-a24w16"),
+    pytest.param(hls_config((3, 6, 12, 48), 16, 7, par=(3, 6, 16), weight_bits=24,
+                            weight_frac=(23, 3, 30)), id="3layer-a16w24"),
+]
+
+
+@pytest.mark.parametrize("cfg", MIXED_CFG)
+def test_mixed_formats_bit_exact(csim, cfg, rng):
+    """W_a x W_w products, per-layer shifts and W_a/W_w-bit upload words: equal to pnlk.quant,
+    on a model scaled to the core's F_w,l and on one that saturates its weights and outputs."""
+    from pnlk.quant import fit_weight_fractions
+
+    fitted = fit_weight_fractions(random_weights(cfg.widths, seed=4), cfg.fmt)
+    for weights, scale in ((fitted, 1.0), (random_weights(cfg.widths, seed=5), 4.0)):
+        qnet = QuantizedNet(weights.fold(), cfg.fmt)
+        assert qnet.fmt == cfg.fmt
+        stats = SaturationStats()
+        pq, words = _cloud(qnet, rng, 24, scale=scale)
+        want = qnet.forward_int(pq, stats)
+        run = csim(cfg).run([Op.upload(protocol.pack_weights(qnet)), Op.extract(words)])
+        _assert_clean(run)
+        assert int(run.results[0].reply[0]) == protocol.expected_ack(protocol.pack_weights(qnet))
+        _assert_feature(run.results[1], want, cfg.bits, points=24)
+    assert sum(stats.weights) > 0 or sum(stats.outputs_high) > 0, "the second model saturates"
+
+
 # ---------------------------------------------------------------------------------------------
 # framing (docs/protocol.md), on the 3-layer W=16 build
 
@@ -291,7 +323,8 @@ def test_new_weights_replace_old(small, rng):
 # ---------------------------------------------------------------------------------------------
 # registers, the built-in self-test and the build cache
 
-@pytest.mark.parametrize("cfg", [hls_config(PAPER, 32), SMALL_CFG], ids=["5layer-W32", "3layer-W16"])
+@pytest.mark.parametrize("cfg", [hls_config(PAPER, 32), SMALL_CFG, MIXED_CFG[1].values[0]],
+                         ids=["5layer-W32", "3layer-W16", "8layer-a24w16"])
 def test_identification_registers(csim, cfg):
     res = csim(cfg).run([Op(5, 0)]).results[0]  # a bad mode: the cheapest way to fill them
     regs = res.regs
@@ -304,15 +337,22 @@ def test_identification_registers(csim, cfg):
     assert fmt.field("W").get(regs["CFG_FORMAT"]) == cfg.bits
     assert fmt.field("F").get(regs["CFG_FORMAT"]) == cfg.frac
     assert fmt.field("LAYERS").get(regs["CFG_FORMAT"]) == cfg.num_layers
+    assert fmt.field("WW").get(regs["CFG_FORMAT"]) == cfg.weight_bits
     assert regs["CFG_DIM"] == list(cfg.widths) + [0] * (9 - len(cfg.widths))
-    assert regs["CFG_PAR"] == list(cfg.par) + [0] * (8 - len(cfg.par))
+    par = RM["CFG_PAR"]
+    pad = [0] * (8 - len(cfg.par))
+    assert [par.field("B").get(v) for v in regs["CFG_PAR"]] == list(cfg.par) + pad
+    assert [par.field("FW").get(v) for v in regs["CFG_PAR"]] == list(cfg.weight_frac) + pad
+    assert all(v >> 24 == 0 for v in regs["CFG_PAR"])
     assert regs["CYCLES_LO"] == regs["CYCLES_HI"] == 0  # not implemented by the HLS core
     assert RM["STATUS"].field("BUSY").get(regs["STATUS"]) == 0
 
 
-def test_selftest_of_the_vitis_testbench(csim):
+@pytest.mark.parametrize("cfg", [hls_config(PAPER, 20), MIXED_CFG[0].values[0]],
+                         ids=["5layer-W20", "3layer-a27w18"])
+def test_selftest_of_the_vitis_testbench(csim, cfg):
     """The testbench's own check, which csim_design and cosim_design run under Vitis."""
-    out = csim(hls_config(PAPER, 20)).selftest(points=6, seed=5)
+    out = csim(cfg).selftest(points=6, seed=5)
     assert out.returncode == 0, out.stdout + out.stderr
     assert "selftest: passed (0 failures)" in out.stdout
     assert "hls::stream" not in out.stdout.lower()

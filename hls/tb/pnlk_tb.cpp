@@ -167,10 +167,14 @@ int cmd_run(const char* script, const char* outdir) {
 // selftest: an independent integer reference (128-bit sums, table CRC) and the protocol cases
 
 const int L = PNLK_L;
-const int W = PNLK_W;
+const int W = PNLK_W;    // activations: W_a bits, F_a fraction bits
 const int F = PNLK_F;
+const int WW = PNLK_WW;  // weights: W_w bits, F_w,l fraction bits in layer l
+const int FWS[8] = {PNLK_FW1, PNLK_FW2, PNLK_FW3, PNLK_FW4, PNLK_FW5, PNLK_FW6, PNLK_FW7, PNLK_FW8};
 const int64_t QMIN = -(int64_t(1) << (W - 1));
 const int64_t QMAX = (int64_t(1) << (W - 1)) - 1;
+const int64_t WQMIN = -(int64_t(1) << (WW - 1));
+const int64_t WQMAX = (int64_t(1) << (WW - 1)) - 1;
 const int DIMS[9] = {PNLK_D0, PNLK_D1, PNLK_D2, PNLK_D3, PNLK_D4, PNLK_D5, PNLK_D6, PNLK_D7, PNLK_D8};
 const int K = PNLK_K;
 
@@ -218,15 +222,17 @@ Net random_net(Rng& rng) {
     Net net;
     for (int l = 0; l < L; l++) {
         int din = DIMS[l], dout = DIMS[l + 1];
-        // |w| up to about 2/sqrt(D_in) and |b| up to 1/2 keep most outputs in range; a few
-        // extreme values make some saturate.
-        int64_t ws = 1;
-        while (ws * ws * din < (int64_t(4) << (2 * F))) ws++;
+        // |w| up to about 2/sqrt(D_in) (at the layer's F_w,l, within W_w bits) and |b| up to 1/2
+        // keep most outputs in range; a few extreme values make some saturate.
+        const int fw = FWS[l];
+        __int128 ws = 1;
+        while (ws * ws * din < ((__int128)4 << (2 * fw))) ws++;
+        if (ws > WQMAX) ws = WQMAX;
         std::vector<int64_t> w(din * dout), b(dout);
-        for (auto& v : w) v = rng.uniform(-ws, ws);
+        for (auto& v : w) v = rng.uniform(-(int64_t)ws, (int64_t)ws);
         for (auto& v : b) v = rng.uniform(-(int64_t(1) << F) / 2, (int64_t(1) << F) / 2);
-        w[0] = QMAX;
-        w[w.size() - 1] = QMIN;
+        w[0] = WQMAX;
+        w[w.size() - 1] = WQMIN;
         b[0] = QMAX;
         net.w.push_back(w);
         net.b.push_back(b);
@@ -243,6 +249,7 @@ std::vector<uint32_t> weight_frame(const Net& net) {
     return words;
 }
 
+// floor(acc / 2^f), saturated to W_a bits
 int64_t floor_shift(__int128 acc, int f) {
     __int128 d = (__int128)1 << f;
     __int128 q = acc / d;  // truncates towards zero
@@ -260,9 +267,9 @@ std::vector<int64_t> reference(const Net& net, const std::vector<int64_t>& pts, 
             int din = DIMS[l], dout = DIMS[l + 1];
             std::vector<int64_t> y(dout);
             for (int i = 0; i < dout; i++) {
-                __int128 acc = (__int128)net.b[l][i] << F;
+                __int128 acc = (__int128)net.b[l][i] << FWS[l];  // b in units of 2^-(F_a + F_w,l)
                 for (int j = 0; j < din; j++) acc += (__int128)net.w[l][i * din + j] * x[j];
-                int64_t v = floor_shift(acc, F);
+                int64_t v = floor_shift(acc, FWS[l]);
                 y[i] = v < 0 ? 0 : v;
             }
             x = y;
@@ -301,8 +308,8 @@ int cmd_selftest(int npts, uint64_t seed) {
     const Net net = random_net(rng);
     const std::vector<uint32_t> frame = weight_frame(net);
     const uint32_t good_ack = ack_of(PNLK_ERR_OK, crc32(frame));
-    std::printf("selftest: W=%d F=%d L=%d K=%d, %zu weight words, %d points, seed %llu\n", W, F, L, K,
-                frame.size(), npts, (unsigned long long)seed);
+    std::printf("selftest: W_a=%d F_a=%d W_w=%d L=%d K=%d, %zu weight words, %d points, seed %llu\n",
+                W, F, WW, L, K, frame.size(), npts, (unsigned long long)seed);
 
     std::vector<int64_t> pts(3 * npts);
     for (auto& v : pts) v = rng.uniform(-(int64_t(1) << F), int64_t(1) << F);
@@ -326,8 +333,12 @@ int cmd_selftest(int npts, uint64_t seed) {
     check(((r.regs.version >> PNLK_VERSION_KIND_BIT) & 0xFF) == PNLK_KIND_HLS &&
               ((r.regs.version >> PNLK_VERSION_MAJOR_BIT) & 0xFF) == PNLK_PROTO_MAJOR,
           "VERSION");
-    check(r.regs.cfg_format == (uint32_t)(W | (F << 8) | (L << 16)), "CFG_FORMAT");
+    check(r.regs.cfg_format == (uint32_t)(W | (F << 8) | (L << 16) | ((uint32_t)WW << 24)),
+          "CFG_FORMAT");
     for (int l = 0; l <= 8; l++) check(r.regs.dim[l] == (uint32_t)(l <= L ? DIMS[l] : 0), "CFG_DIM");
+    const int PARS[8] = {PNLK_B1, PNLK_B2, PNLK_B3, PNLK_B4, PNLK_B5, PNLK_B6, PNLK_B7, PNLK_B8};
+    for (int l = 0; l < 8; l++)
+        check(r.regs.par[l] == (uint32_t)(l < L ? PARS[l] | (FWS[l] << 16) : 0), "CFG_PAR");
 
     // A short upload: EARLY_TLAST, CRC of the accepted words, no valid weights.
     std::vector<uint32_t> half(frame.begin(), frame.begin() + frame.size() / 2);

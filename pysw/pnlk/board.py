@@ -29,8 +29,9 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
                             "needs pynq (the board environment, make venv-board)")
     p.add_argument("--weights", metavar="FILE", default=None,
                    help="weights .npz (default: the packaged trained model)")
-    p.add_argument("--bits", "-W", type=int, default=32, help="word width the core was built for")
-    p.add_argument("--frac", "-F", type=int, default=None, help="fraction bits (default W/2 - 1)")
+    from .cli.common import add_format_options
+
+    add_format_options(p, "the core the bitstream holds")
     p.add_argument("--core", default=None, help="IP name of the core in the overlay (default: found)")
     p.add_argument("--dma", default=None, help="IP name of the AXI DMA (default: found)")
     p.add_argument("--template", metavar="CLOUD", help="template cloud (.ply .off .txt .npy)")
@@ -76,7 +77,9 @@ def open_fpga(args):
     after a first line that says which, with the pynq version and the device."""
     from . import backends
 
-    cfg = {"bits": args.bits, "frac": args.frac, "core": args.core, "dma": args.dma,
+    from .cli.common import format_from_args, format_kwargs
+
+    cfg = {**format_kwargs(format_from_args(args)), "core": args.core, "dma": args.dma,
            "timeout_s": args.timeout}
     if args.sim:
         print(f"[board] no board: pynq {_pynq_version()}, pynq.Overlay on a simulated board "
@@ -111,9 +114,14 @@ def run(args) -> int:
         info = fpga.driver.info
         print(f"[board] overlay loaded and weights uploaded in {time.perf_counter() - t0:.2f} s: "
               f"{info.describe()}; upload {fpga.driver.last_cycles:,} cycles")
-        on_core = parse_method(f"pynq{args.bits}")
-        on_cpu = parse_method("float" if args.cpu_backend == "float" else f"fixed{args.bits}")
-        cpu = on_cpu.create_backend(fpga.weights, **({"frac": args.frac} if on_cpu.bits else {}))
+        from .registration.methods import method_for
+
+        fmt = fpga.fmt  # resolved for the model: the CPU run uses the very same integers
+        on_core = method_for("pynq", fmt) if not fmt.is_uniform else parse_method(f"pynq{fmt.bits}")
+        on_cpu = parse_method("float") if args.cpu_backend == "float" else (
+            method_for("fixed", fmt) if not fmt.is_uniform else parse_method(f"fixed{fmt.bits}"))
+        uniform_frac = {"frac": fmt.frac} if on_cpu.bits and fmt.is_uniform else {}
+        cpu = on_cpu.create_backend(fpga.weights, **uniform_frac)
         for pair in pairs:
             rep = register_pair(pair, on_core, fpga, max_iter=args.max_iter)
             ref = register_pair(pair, on_cpu, cpu, max_iter=args.max_iter).result

@@ -8,10 +8,13 @@ name       execution                                                   config
 =========  ==========================================================  ============
 float      numpy float64, BatchNorm folded                             -
 torch      torch float32 (eval mode), unfolded FC -> BN -> ReLU       device
-fixed      bit-exact integer model of the core (:mod:`pnlk.quant`)     bits, frac
-rtl        the RTL core in Verilator + cocotb (pnlk.sim)                bits, frac, config
-pynq       the core on a PYNQ board (or a simulated one, sim=True)      bits, frac, overlay
+fixed      bit-exact integer model of the core (:mod:`pnlk.quant`)     formats
+rtl        the RTL core in Verilator + cocotb (pnlk.sim)                formats, config
+pynq       the core on a PYNQ board (or a simulated one, sim=True)      formats, overlay
 =========  ==========================================================  ============
+
+formats: ``bits``, ``frac`` (the uniform W, F, or the activations' W_a, F_a) and
+``weight_bits``, ``weight_frac`` (W_w and F_w,l), as :class:`pnlk.quant.FixedPoint` takes them.
 """
 
 from __future__ import annotations

@@ -20,9 +20,11 @@ class DeviceBackend(Backend):
 
     integer = True
 
-    def _prepare(self, bits: int, frac: int | None) -> None:
-        self.fmt = FixedPoint(bits, frac)
-        self.qnet = QuantizedNet(self.weights.fold(), self.fmt)
+    def _prepare(self, bits: int, frac: int | None, weight_bits: int | None = None,
+                 weight_frac=None) -> None:
+        self.qnet = QuantizedNet(self.weights.fold(),
+                                 FixedPoint(bits, frac, weight_bits, weight_frac))
+        self.fmt = self.qnet.fmt  # every F_w,l resolved for the model
         self.driver = None
         self.cycles = 0
         self.last_cycles = 0

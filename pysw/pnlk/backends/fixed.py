@@ -1,4 +1,5 @@
-"""``fixed``: the bit-exact integer model of the core (pnlk.quant), W and F configurable."""
+"""``fixed``: the bit-exact integer model of the core (pnlk.quant), its number formats
+configurable: the uniform (W, F), or activations (W_a, F_a) and weights W_w with F_w,l."""
 
 from __future__ import annotations
 
@@ -14,10 +15,14 @@ class FixedBackend(Backend):
     name = "fixed"
     integer = True
 
-    def __init__(self, weights=None, bits: int = 32, frac: int | None = None, **config):
+    def __init__(self, weights=None, bits: int = 32, frac: int | None = None,
+                 weight_bits: int | None = None, weight_frac=None, **config):
+        """``bits``, ``frac``: W_a, F_a (the uniform W, F); ``weight_bits``, ``weight_frac``:
+        W_w and F_w,l (as :class:`pnlk.quant.FixedPoint`; ``fmt`` is then resolved)."""
         super().__init__(weights, **config)
-        self.fmt = FixedPoint(bits, frac)
-        self.qnet = QuantizedNet(self.weights.fold(), self.fmt)
+        self.qnet = QuantizedNet(self.weights.fold(),
+                                 FixedPoint(bits, frac, weight_bits, weight_frac))
+        self.fmt = self.qnet.fmt
         self.last_stats: SaturationStats | None = None
         self.total_stats = SaturationStats()
 

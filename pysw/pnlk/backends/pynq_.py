@@ -17,11 +17,12 @@ class PynqBackend(DeviceBackend):
 
     def __init__(self, weights=None, bits: int = 32, frac: int | None = None, overlay=None,
                  sim: bool = False, config=None, core: str | None = None, dma: str | None = None,
-                 timeout_s: float = 60.0, dma_length_width: int | None = None, **options):
+                 timeout_s: float = 60.0, dma_length_width: int | None = None,
+                 weight_bits: int | None = None, weight_frac=None, **options):
         super().__init__(weights, **options)
         from ..hw.pynq_transport import PynqTransport
 
-        self._prepare(bits, frac)
+        self._prepare(bits, frac, weight_bits, weight_frac)
         self._own_overlay = None
         self.transport = None
         self.device = None

@@ -13,14 +13,17 @@ class RtlBackend(DeviceBackend):
     name = "rtl"
 
     def __init__(self, weights=None, bits: int = 32, frac: int | None = None, config=None,
-                 timeout_s: float = 600.0, waves: bool = False, log=None, **options):
-        """``config``: a CoreConfig or its name (default: the named one that fits the model, or a
-        balanced one made for it); ``log``: where build progress goes (default stderr)."""
+                 timeout_s: float = 600.0, waves: bool = False, log=None,
+                 weight_bits: int | None = None, weight_frac=None, **options):
+        """``bits``, ``frac``, ``weight_bits``, ``weight_frac``: the number formats (as the
+        fixed backend's); ``config``: a CoreConfig or its name (default: the named one that fits
+        the model in these formats, or a balanced one made for it); ``log``: where build
+        progress goes (default stderr)."""
         super().__init__(weights, **options)
         from ..hw.config import resolve_config
         from ..sim.process import SimTransport, SimulatorProcess, to_stderr
 
-        self._prepare(bits, frac)
+        self._prepare(bits, frac, weight_bits, weight_frac)
         self.config = resolve_config(config, self.weights.widths, self.fmt)
         self.sim = None
         self.sim = SimulatorProcess(self.config, waves=waves, log=log or to_stderr)

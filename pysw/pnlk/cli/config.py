@@ -17,8 +17,12 @@ def add_parser(sub) -> None:
                    help=f"a named configuration: {', '.join(CONFIGS)}")
     p.add_argument("--widths", metavar="D0-D1-...", default=None,
                    help="layer widths, D_0 = 3 first (separated by -, comma or space)")
-    p.add_argument("--bits", "-W", type=int, default=32, help="word width W (default 32)")
-    p.add_argument("--frac", "-F", type=int, default=None, help="fraction bits (default W/2 - 1)")
+    from .common import add_format_options
+
+    add_format_options(p, "the core")
+    p.add_argument("--weights", metavar="FILE", default=None,
+                   help="mixed formats without --weight-frac: the model whose default F_w,l the "
+                        "core is built for (default: the packaged model)")
     p.add_argument("--par", metavar="B1-B2-...", default=None,
                    help="multipliers per layer (default: from --policy)")
     p.add_argument("--policy", choices=POLICIES, default="interval",
@@ -52,9 +56,14 @@ def config_from_args(args):
     from ..errors import InputError
     from ..hw.config import custom_config, get_config, par_for_interval, par_sparing_multipliers
 
+    from .common import format_from_args
+
+    formats = [k for k in ("bits", "frac", "act_bits", "act_frac", "weight_bits", "weight_frac")
+               if getattr(args, k) is not None]
     if args.name:
-        if args.widths or args.par or args.frac is not None or args.bits != 32:
-            raise InputError("give a configuration name or --widths/--bits/--frac/--par, not both")
+        if args.widths or args.par or formats:
+            raise InputError("give a configuration name or --widths/--par and the format "
+                             "options, not both")
         return get_config(args.name)
     if not args.widths:
         raise InputError("give a configuration name (pnlk sim --list) or --widths D0-D1-...")
@@ -65,7 +74,17 @@ def config_from_args(args):
         par = par_sparing_multipliers(widths) if len(widths) > 1 else ()
     else:
         par = par_for_interval(widths) if len(widths) > 1 else ()
-    return custom_config(widths, args.bits, args.frac, par)
+    fmt = format_from_args(args)
+    if not fmt.resolved:
+        from ..model import load_weights
+
+        model = load_weights(args.weights)
+        if model.widths != widths:
+            raise InputError(f"--weights: the model has widths {'-'.join(map(str, model.widths))}, "
+                             f"not {'-'.join(map(str, widths))}; give --weight-frac F1,...,FL")
+        fmt = fmt.resolve(model.fold())
+    return custom_config(widths, fmt.bits, fmt.frac, par, weight_bits=fmt.weight_bits,
+                         weight_frac=fmt.weight_fracs(len(widths) - 1))
 
 
 def run(args) -> int:

@@ -93,5 +93,12 @@ def run(args) -> int:
 
 
 def backend_method_key(args) -> str:
-    """The method name (pnlk.registration.methods) of PointNetLK on ``--backend`` at ``--bits``."""
-    return args.backend if args.backend in ("float", "torch") else f"{args.backend}{args.bits}"
+    """The method name (pnlk.registration.methods) of PointNetLK on ``--backend`` in the format
+    options' formats (``fixed32``, ``fixed-a27f15w18``)."""
+    from ..registration.methods import method_for
+    from .common import format_from_args
+
+    if args.backend in ("float", "torch"):
+        return args.backend
+    fmt = format_from_args(args)
+    return f"{args.backend}{fmt.bits}" if fmt.is_uniform else method_for(args.backend, fmt).key

@@ -15,6 +15,9 @@ def add_parser(sub) -> None:
     p.add_argument("--weights", metavar="FILE", default=None,
                    help="weights .npz whose widths match the configuration (default: the packaged "
                         "model if it fits, else seeded random weights)")
+    from .common import add_format_options
+
+    add_format_options(p, "the core (default: the configuration's)")
     p.add_argument("--points", type=int, default=1024, help="points of the throughput run (default 1024)")
     p.add_argument("--test", default=None, help="run only this cocotb test")
     p.add_argument("--waves", action="store_true",
@@ -49,6 +52,23 @@ def _weights_for(config, path):
     return None  # the bench uses seeded random weights
 
 
+def _with_format_args(config, args, weights):
+    """``config`` in the formats of the format options, if any is given: the default F_w,l come
+    from the weights the regression runs (the file, or the seeded random model)."""
+    from .common import format_from_args
+
+    if all(getattr(args, k) is None for k in ("bits", "frac", "act_bits", "act_frac",
+                                              "weight_bits", "weight_frac")):
+        return config
+    fmt = format_from_args(args)
+    if not fmt.resolved:
+        from ..model import load_weights, random_weights
+
+        model = load_weights(weights) if weights else random_weights(config.widths, seed=0)
+        fmt = fmt.resolve(model.fold())
+    return config.with_format(fmt)
+
+
 def run(args) -> int:
     import os
 
@@ -71,6 +91,7 @@ def run(args) -> int:
     if (args.core == "hls") != bool(args.hls_rtl):
         raise InputError("--core hls needs --hls-rtl DIR (and --hls-rtl needs --core hls)")
     weights = _weights_for(config, args.weights)
+    config = _with_format_args(config, args, weights)
     print(f"[pnlk] {config.summary()}; weights: {weights or 'seeded random (seed 0)'}")
     if args.waves:
         os.environ["WAVES"] = "1"

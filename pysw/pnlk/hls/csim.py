@@ -67,14 +67,18 @@ def ap_types_dir() -> Path:
                         f"and hls_stream.h (looked in {list(spec.submodule_search_locations)})")
 
 
-def hls_config(widths, bits: int = 32, frac: int | None = None, par=None) -> CoreConfig:
+def hls_config(widths, bits: int = 32, frac: int | None = None, par=None,
+               weight_bits: int | None = None, weight_frac=None) -> CoreConfig:
     """A configuration of the HLS core; ``par`` defaults to the HLS core's own policy,
-    :func:`pnlk.hw.config.par_sparing_multipliers` (as hls/pnlk_config.h's defaults)."""
+    :func:`pnlk.hw.config.par_sparing_multipliers`. The formats as :class:`CoreConfig` takes
+    them (``bits``, ``frac`` the activations' or the uniform ones; concrete F_w,l)."""
     widths = tuple(int(d) for d in widths)
     if par is None:
         return custom_config(widths, bits, frac, par_sparing_multipliers(widths),
-                             description="the HLS core's default parallelism")
-    return custom_config(widths, bits, frac, par)
+                             description="the HLS core's default parallelism",
+                             weight_bits=weight_bits, weight_frac=weight_frac)
+    return custom_config(widths, bits, frac, par, weight_bits=weight_bits,
+                         weight_frac=weight_frac)
 
 
 #: ``tlast_at`` default: TLAST on the frame's last word.

@@ -1,7 +1,7 @@
 """The registration methods, named once: what the command lines take and what the CSVs record.
 
 A method is PointNetLK on a feature backend (``float``, ``torch``, ``fixed<W>``, ``rtl<W>``,
-``pynq<W>``) or ICP
+``pynq<W>``, or one of the integer backends in mixed formats, ``fixed-a27f15w18``) or ICP
 (``icp`` = kd-tree, ``icp-brute``, ``icp-centered``). ``pnlk eval``, ``pnlk bench`` and the
 plots all speak this vocabulary; :attr:`Method.key` is the command-line name and
 :attr:`Method.name` the label in every CSV.
@@ -14,13 +14,14 @@ from dataclasses import dataclass
 
 from ..errors import InputError
 from ..geometry import translation
-from ..quant import MAX_BITS, MIN_BITS
+from ..quant import MAX_BITS, MIN_BITS, FixedPoint, parse_format
 from .icp import icp
 from .lk import PointNetLK
 from .result import RegistrationResult
 
 #: What the command lines accept, for help texts.
 KEYS_HELP = ("float, torch, fixed<W> (e.g. fixed32, fixed20), rtl<W> and pynq<W> (rtl = rtl32), "
+             "fixed-<format>, rtl-<format>, pynq-<format> in mixed formats (e.g. fixed-a27f15w18), "
              "icp (kd-tree), icp-brute, icp-centered")
 
 
@@ -35,6 +36,7 @@ class Method:
     bits: int | None = None
     nn: str | None = None
     centered: bool = False          # ICP: start from the centroid alignment
+    fmt: FixedPoint | None = None   # mixed formats (bits is then W_a); None: uniform W=bits
 
     @property
     def label(self) -> str:
@@ -42,17 +44,21 @@ class Method:
         if self.kind == "icp":
             return (f"ICP ({'kd-tree' if self.nn == 'kdtree' else 'brute force'}"
                     + (", centroids aligned first)" if self.centered else ")"))
+        fmt = f"W={self.bits}" if self.fmt is None else self.fmt.spec
         if self.backend == "fixed":
-            return f"PointNetLK fixed W={self.bits}"
+            return f"PointNetLK fixed {fmt}"
         if self.backend == "rtl":
-            return f"PointNetLK RTL W={self.bits} (Verilator)"
+            return f"PointNetLK RTL {fmt} (Verilator)"
         if self.backend == "pynq":
-            return f"PointNetLK on the FPGA core W={self.bits} (PYNQ)"
+            return f"PointNetLK on the FPGA core {fmt} (PYNQ)"
         return f"PointNetLK {self.backend}"
 
     @property
     def backend_config(self) -> dict:
         """Options of :func:`pnlk.backends.create` for this method's backend."""
+        if self.fmt is not None:
+            return {"bits": self.fmt.bits, "frac": self.fmt.frac,
+                    "weight_bits": self.fmt.weight_bits, "weight_frac": self.fmt.weight_frac}
         return {"bits": self.bits} if self.bits is not None else {}
 
     def create_backend(self, weights=None, **extra):
@@ -92,6 +98,10 @@ def parse_method(key: str) -> Method:
             raise InputError(f"method {k!r}: W must be in {MIN_BITS}..{MAX_BITS}")
         return Method(f"{m.group(1)}{bits}", f"pointnetlk-{m.group(1)}-w{bits}", "lk",
                       backend=m.group(1), bits=bits)
+    m = re.fullmatch(r"(fixed|rtl|pynq)-(a[0-9a-z/.-]+)", k)
+    if m:
+        fmt = parse_format(m.group(2))
+        return method_for(m.group(1), fmt)
     if k in ("icp", "icp-kdtree"):
         return Method("icp", "icp-kdtree", "icp", nn="kdtree")
     if k == "icp-brute":
@@ -99,6 +109,18 @@ def parse_method(key: str) -> Method:
     if k == "icp-centered":
         return Method(k, "icp-kdtree-centered", "icp", nn="kdtree", centered=True)
     raise InputError(f"unknown method {key!r}; choose from {KEYS_HELP}")
+
+
+def method_for(backend: str, fmt: FixedPoint) -> Method:
+    """PointNetLK on integer ``backend`` (fixed, rtl, pynq) in number format ``fmt``: the
+    uniform ``fixed20`` (its F the paper's) or ``fixed-a27f15w18``."""
+    if fmt.is_uniform and fmt == FixedPoint(fmt.bits):
+        return parse_method(f"{backend}{fmt.bits}")
+    if fmt.is_uniform:
+        raise InputError(f"methods name uniform formats by W alone (F = W/2 - 1); {fmt} has "
+                         f"F={fmt.frac}")
+    return Method(f"{backend}-{fmt.spec}", f"pointnetlk-{backend}-{fmt.spec}", "lk",
+                  backend=backend, bits=fmt.bits, fmt=fmt)
 
 
 def parse_methods(text: str) -> list[Method]:
@@ -117,7 +139,9 @@ def method_from_name(name: str) -> Method:
     key = {"icp-kdtree": "icp", "icp-kdtree-centered": "icp-centered",
            "icp-brute": "icp-brute"}.get(name)
     if key is None and name.startswith("pointnetlk-"):
-        key = name.removeprefix("pointnetlk-").replace("-w", "")
+        key = name.removeprefix("pointnetlk-")
+        if not re.fullmatch(r"(fixed|rtl|pynq)-a.*", key):
+            key = key.replace("-w", "")
     if key is None:
         raise InputError(f"unknown method label {name!r} in the CSV")
     return parse_method(key)
