@@ -52,6 +52,41 @@ def test_features_raw_bit_exact_imported_model(bits, pretrained, tmp_path):
     assert np.load(out).tolist() == ref
 
 
+@pytest.mark.parametrize("args,ref", [
+    (["--act-bits", 27, "--act-frac", 15, "--weight-bits", 18], (27, 15, 18, None)),
+    (["--act-bits", 20, "--weight-bits", 12, "--weight-frac", "9,10,11,12,13"],
+     (20, 9, 12, (9, 10, 11, 12, 13))),
+    (["--act-bits", 24, "--act-frac", 11, "--weight-bits", 16, "--weight-frac", "14"],
+     (24, 11, 16, 14)),
+], ids=["a27f15w18", "a20w12-list", "a24f11w16f14"])
+def test_features_raw_bit_exact_mixed_formats(args, ref, paper_npz, tmp_path):
+    cloud, pts = _cloud_with_saturation(tmp_path, ref[0])
+    out = tmp_path / "phi.npy"
+    r = pnlk("features", cloud, "--weights", paper_npz, "--backend", "fixed", *args, "--raw",
+             "--stats", "-o", out)
+    assert "W_a=" in r.stdout and "format a" in r.stdout
+    from pnlk.model import load_weights
+
+    assert np.load(out).tolist() == reference_feature(load_weights(paper_npz).fold(), pts, *ref)
+
+
+def test_format_options_give_clear_errors(paper_npz, tmp_path):
+    ok = tmp_path / "ok.npy"
+    np.save(ok, np.zeros((4, 3)))
+    out = tmp_path / "o.npy"
+    base = ("features", ok, "--weights", paper_npz, "-o", out)
+    assert_clean_error(pnlk(*base, "--backend", "fixed", "--bits", 20, "--weight-bits", 12,
+                            check=False), "not both")
+    assert_clean_error(pnlk(*base, "--backend", "fixed", "--act-bits", 27, "--weight-frac", "1,x",
+                            check=False), "--weight-frac: expected integers")
+    assert_clean_error(pnlk(*base, "--backend", "fixed", "--act-bits", 27, "--weight-frac", "1,2",
+                            check=False), "2 weight fraction bits F_w,l given for a model of 5")
+    assert_clean_error(pnlk(*base, "--backend", "fixed", "--weight-bits", 7, check=False),
+                       "W_w=7 is out of range")
+    assert_clean_error(pnlk(*base, "--backend", "float", "--weight-bits", 18, check=False),
+                       "apply to integer backends")
+
+
 def test_weights_import_cli(tmp_path):
     from pnlk import paths
 

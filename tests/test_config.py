@@ -109,3 +109,67 @@ def test_a_new_named_configuration_is_one_entry(monkeypatch, capsys):
         assert be.driver.info.config.same_core(cfg), be.driver.info.describe()
         assert be.features_raw(pts).tolist() == want.tolist()
         assert be.last_cycles > cfg.extraction_cycles(9) * 0.9
+
+
+# ---------------------------------------------------------------------------------------------
+# mixed number formats (docs/fixed_point.md)
+
+
+def test_mixed_formats_in_a_configuration():
+    cfg = CONFIGS["paper-a27w18"]
+    assert (cfg.bits, cfg.frac, cfg.weight_bits, cfg.weight_frac) == (27, 15, 18, (14, 17, 17, 17, 18))
+    assert not cfg.is_uniform and cfg.fmt == FixedPoint(27, 15, 18, (14, 17, 17, 17, 18))
+    assert cfg.slug == "a27f15w18f14-17-17-17-18_3-64-64-64-128-1024_b1-8-8-16-256"
+    assert cfg.acc_bits() == [47, 52, 52, 52, 54]      # all within 64 bits, products of 45
+    assert CONFIGS["paper-w32"].acc_bits() == [66, 71, 71, 71, 72]
+    p = cfg.parameters()
+    assert (p["W"], p["F"], p["WW"]) == ("27", "15", "18")
+    assert p["FW"] == "128'h0000000000000012001100110011000E"
+    d = cfg.hls_defines()
+    assert "-DPNLK_WW=18" in d and "-DPNLK_FW1=14" in d and "-DPNLK_FW5=18" in d
+    assert "W_a=27 F_a=15 W_w=18 F_w=14/17/17/17/18" in cfg.summary()
+    # the uniform core is the special case: W_w = W, F_w,l = F
+    u = CONFIGS["paper-w32"]
+    assert u.is_uniform and (u.weight_bits, u.weight_frac) == (32, (15,) * 5)
+    assert u.parameters()["FW"] == "128'h" + "0000" * 3 + "000F" * 5
+    assert u.slug == "w32f15_3-64-64-64-128-1024_b1-8-8-16-256"
+    assert u.fits(u.widths, FixedPoint(32)) and u.fits(u.widths, FixedPoint(32, 15, 32, 15))
+    assert not u.fits(u.widths, FixedPoint(32, 15, 32, (15, 15, 15, 15, 16)))
+
+
+def test_mixed_configuration_rules_and_defaults():
+    c = CoreConfig("m", (3, 8, 16), (1, 2), 20, 9, weight_bits=12)
+    assert c.weight_frac == (9, 9) and not c.is_uniform       # default F_w,l = F_a
+    assert CoreConfig("m", (3, 8, 16), (1, 2), 20, 9, weight_bits=12, weight_frac=7).weight_frac == (7, 7)
+    # a configuration round-trips through asdict, as the testbench and the simulated board take it
+    from dataclasses import asdict
+
+    m = CONFIGS["small-a32w24"]
+    assert CoreConfig(**asdict(m)) == m
+    with pytest.raises(InputError, match="bad: .*: 3 weight fraction bits F_w,l given for a model of 2"):
+        CoreConfig("bad", (3, 8, 16), (1, 2), 20, weight_bits=12, weight_frac=(1, 2, 3))
+    with pytest.raises(InputError, match="bad: weight width W_w=40"):
+        CoreConfig("bad", (3, 8, 16), (1, 2), 20, weight_bits=40)
+    with pytest.raises(InputError, match="bad: weight fraction bits F_w,l=32"):
+        CoreConfig("bad", (3, 8, 16), (1, 2), 20, weight_bits=12, weight_frac=32)
+    with pytest.raises(InputError, match="resolve the format"):
+        m.fits(m.widths, FixedPoint(32, 20, 24))
+    other = CONFIGS["paper-w32"].with_format(FixedPoint(27, 15, 18, (14, 17, 17, 17, 18)))
+    assert other.same_core(CONFIGS["paper-a27w18"]) and other.name == "paper-w32@a27f15w18f14-17-17-17-18"
+    assert CONFIGS["paper-w32"].with_format(FixedPoint(32)) is CONFIGS["paper-w32"]
+    cfg = hwconfig.config_for(hwconfig.PAPER_WIDTHS, FixedPoint(27, 15, 18, (14, 17, 17, 17, 18)))
+    assert cfg.name == "paper-a27w18"
+    custom = hwconfig.config_for(hwconfig.PAPER_WIDTHS, FixedPoint(24, 11, 18, (14, 17, 17, 17, 18)))
+    assert custom.name.endswith("a24f11w18f14-17-17-17-18") and custom.par == (1, 8, 8, 16, 256)
+
+
+def test_paper_a27w18_holds_the_packaged_models_fractions():
+    """paper-a27w18 is built for the default F_w,l of the packaged model (docs/fixed_point.md):
+    `pnlk register --backend rtl --act-bits 27 --act-frac 15 --weight-bits 18` finds it."""
+    from pnlk.model import default_weights_path, load_weights
+
+    if not default_weights_path().is_file():
+        pytest.skip("no packaged model")
+    fmt = FixedPoint(27, 15, weight_bits=18).resolve(load_weights(None).fold())
+    assert fmt.weight_fracs(5) == hwconfig.PAPER_W18_FRACS == CONFIGS["paper-a27w18"].weight_frac
+    assert hwconfig.config_for(hwconfig.PAPER_WIDTHS, fmt) is CONFIGS["paper-a27w18"]

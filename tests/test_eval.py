@@ -104,20 +104,32 @@ def test_eval_accuracy_seen_split(tmp_path, data_dir):
 
 def test_eval_quant_writes_errors_and_saturation(tmp_path, data_dir):
     r = pnlk("eval", "quant", "--samples", "1", "--angles", "10,50", "--bits", "16,32",
-             "--num-points", "512", "--out-dir", tmp_path)
+             "--formats", "a27f15w18", "--num-points", "512", "--out-dir", tmp_path)
     print(r.stdout)
     assert "saturation over all extractions" in r.stdout
+    assert "against fixed W=32 on the pairs with theta <= 50 deg" in r.stdout
     cols, rows = read_csv(tmp_path / "quant_unseen.csv")
-    assert tuple(cols) == COLUMNS and len(rows) == 1 * 2 * 3
+    assert tuple(cols) == COLUMNS and len(rows) == 1 * 2 * 4
     assert {r["method"] for r in rows} == {"pointnetlk-fixed-w16", "pointnetlk-fixed-w32",
-                                           "pointnetlk-float"}
+                                           "pointnetlk-fixed-a27f15w18", "pointnetlk-float"}
     scols, sat = read_csv(tmp_path / "quant_unseen_saturation.csv")
-    assert [int(s["bits"]) for s in sat] == [16, 32] and [int(s["frac"]) for s in sat] == [7, 15]
-    for s, bits in zip(sat, (16, 32)):
-        calls = sum(int(r["extractor_calls"]) for r in rows if r["method"] == f"pointnetlk-fixed-w{bits}")
+    assert [s["format"] for s in sat][:2] == ["16", "32"]
+    assert [int(s["bits"]) for s in sat] == [16, 32, 27] and [int(s["frac"]) for s in sat] == [7, 15, 15]
+    assert [int(s["weight_bits"]) for s in sat] == [16, 32, 18]
+    # the mixed format's F_w,l are those the default rule gives the model
+    from pnlk import FixedPoint
+    from pnlk.model import load_weights
+
+    fw = FixedPoint(27, 15, 18).resolve(load_weights(None).fold()).weight_fracs(5)
+    assert sat[2]["weight_frac"] == "/".join(map(str, fw)) and sat[2]["format"].startswith("a27f15w18f")
+    for s, name in zip(sat, ("w16", "w32", "a27f15w18")):
+        calls = sum(int(r["extractor_calls"]) for r in rows if r["method"] == f"pointnetlk-fixed-{name}")
         assert int(s["extractions"]) == calls
         assert int(s["outputs"]) == calls * 512 * (64 + 64 + 64 + 128 + 1024)
         assert int(s["input_values"]) == calls * 512 * 3
+    meta = json.loads((tmp_path / "quant_unseen.json").read_text())
+    c = meta["vs_w32"]["pointnetlk-fixed-a27f15w18"]
+    assert c["pairs"] == 2 and c["registered_ref"] <= 2 and "ratio" in c
     png_ok(tmp_path / "quant_unseen.png")
 
 

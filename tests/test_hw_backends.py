@@ -181,6 +181,30 @@ def test_cli_features_rtl_raw_matches_fixed(tmp_path, small_weights):
     assert np.array_equal(np.load(tmp_path / "r.npy"), np.load(tmp_path / "f.npy"))
 
 
+MIXED = ["--act-bits", "27", "--act-frac", "15", "--weight-bits", "18", "--weight-frac", "14,17,20"]
+
+
+def test_rtl_backend_in_mixed_formats(tmp_path, small_weights):
+    """a27f15w18 on the small-a27w18 build: the CLI's format options reach the core, whose
+    registers the driver reads back; its raw words equal the fixed model's; a model quantized to
+    other F_w,l is refused."""
+    npz = small_weights.save(tmp_path / "w.npz")
+    cloud = tmp_path / "c.npy"
+    np.save(cloud, np.random.default_rng(5).uniform(-1, 1, (24, 3)))
+    out = pnlk("features", cloud, "--weights", npz, "--backend", "rtl", *MIXED, "--raw",
+               "-o", tmp_path / "r.npy")
+    assert "rtl (small-a27w18, W_a=27,F_a=15,W_w=18,F_w=14/17/20)" in out
+    pnlk("features", cloud, "--weights", npz, "--backend", "fixed", *MIXED, "--raw",
+         "-o", tmp_path / "f.npy")
+    assert np.array_equal(np.load(tmp_path / "r.npy"), np.load(tmp_path / "f.npy"))
+    # the default rule gives this model other fractions than the core's: refused, clearly
+    with pytest.raises(WeightsError, match="driver is set to W_a=27 F_a=15 W_w=18 F_w=.* but "
+                                           "the core was built for W_a=27 F_a=15 W_w=18 "
+                                           "F_w=14/17/20"):
+        backends.create("rtl", small_weights, bits=27, frac=15, weight_bits=18,
+                        config="small-a27w18")
+
+
 @pytest.mark.slow
 def test_register_rtl_equals_fixed_on_modelnet(data_dir, pretrained_npz, tmp_path, capsys):
     """On a real ModelNet40 cloud (N=256) with the imported model, `--backend rtl` gives exactly

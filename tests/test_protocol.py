@@ -43,6 +43,22 @@ def test_weight_frame_layout():
     assert all(np.array_equal(a, b) for a, b in zip(bs, qnet.biases))
 
 
+def test_weight_frame_of_mixed_formats():
+    """Weights travel as W_w-bit words, biases as W_a-bit words (docs/protocol.md)."""
+    w = random_weights((3, 4, 5), seed=1)
+    w.layers[1].bias = w.layers[1].bias * 50.0   # biases beyond 8 bits, within W_a = 20
+    qnet = QuantizedNet(w.fold(), FixedPoint(20, 9, weight_bits=8))
+    words = protocol.pack_weights(qnet)
+    assert len(words) == protocol.weight_word_count((3, 4, 5))
+    assert protocol.from_words(words[:12], 8).tolist() == qnet.weights[0].ravel().tolist()
+    assert np.abs(qnet.biases[1]).max() >= 1 << 7       # a bias word is wider than a weight word
+    ws, bs = protocol.unpack_weights(words, (3, 4, 5), 20, weight_bits=8)
+    assert all(np.array_equal(a, b) for a, b in zip(ws, qnet.weights))
+    assert all(np.array_equal(a, b) for a, b in zip(bs, qnet.biases))
+    with pytest.raises(DeviceError, match="sign-extended 8-bit"):   # biases read as 8-bit words
+        protocol.unpack_weights(words, (3, 4, 5), 8, weight_bits=8)
+
+
 def test_sign_extension_and_range_checks():
     w = protocol.to_words(np.array([-1, 5, -(1 << 15), (1 << 15) - 1]), 16)
     assert w.tolist() == [0xFFFFFFFF, 5, 0xFFFF8000, 0x7FFF]

@@ -2,8 +2,9 @@
 
 * ``pnlk eval accuracy``: rotation and translation error against theta for PointNetLK on several
   backends and ICP, on the same pairs (Sec. V-A, Fig. 7), for the seen or the unseen class half.
-* ``pnlk eval quant``: the same against the word width W = 16..32 of the fixed backend (Fig. 11),
-  with the saturation counts of each W.
+* ``pnlk eval quant``: the same against the word width W = 16..32 of the fixed backend (Fig. 11)
+  and in mixed formats (activations W_a, weights W_w: a27f15w18, ...), with the saturation counts
+  of each format.
 """
 
 from __future__ import annotations
@@ -42,12 +43,21 @@ def add_parser(sub) -> None:
 
     q = esub.add_parser("quant", help="errors vs word width W of the fixed backend (Fig. 11)",
                         description="Register the pairs with the fixed backend at each W "
-                                    "(F = W/2 - 1) and with float, and count saturations.")
+                                    "(F = W/2 - 1), in the mixed formats of --formats and with "
+                                    "float, and count saturations per format.")
     _common(q, default_samples=6)
     q.add_argument("--bits", default="16,20,24,28,32",
-                   help="comma-separated word widths, 16..32 (default 16,20,24,28,32)")
+                   help="comma-separated uniform word widths, 16..32 (default 16,20,24,28,32)")
+    q.add_argument("--formats", default=",".join(DEFAULT_MIXED),
+                   help="comma-separated mixed formats aWA[fFA]wWW[fF1-...-FL] (docs/"
+                        f"fixed_point.md; default {','.join(DEFAULT_MIXED)}; '' for none)")
     q.add_argument("--no-float", action="store_true", help="leave out the float reference")
     q.set_defaults(func=run_quant)
+
+
+#: The mixed formats of `pnlk eval quant`: a27 keeps W=32's F=15, a24 and a20 the activation
+#: formats of the uniform W=24 and W=20; weights in 18 bits (one DSP48E2 per product).
+DEFAULT_MIXED = ("a27f15w18", "a24f11w18", "a20f9w18")
 
 
 def _common(p: argparse.ArgumentParser, default_samples: int | None = None) -> None:
@@ -245,20 +255,33 @@ def run_quant(args) -> int:
     from ..errors import InputError
     from ..eval import Runner, parse_method, run_all, summarize, write_csv
     from ..eval.plots import plot_errors_vs_bits
+    from ..eval.runner import compare_registrations
+    from ..quant import parse_format
+    from ..registration.methods import method_for
 
     try:
         bits = sorted({int(b) for b in args.bits.split(",") if b.strip()})
     except ValueError:
         raise InputError(f"--bits: expected comma-separated integers, got {args.bits!r}") from None
-    if not bits:
-        raise InputError("--bits: no word width given")
+    formats = [parse_format(f) for f in args.formats.split(",") if f.strip()]
+    if not bits and not formats:
+        raise InputError("--bits/--formats: no number format given")
+    uniform = [f for f in formats if f.is_uniform]
+    if uniform:
+        raise InputError(f"--formats: {uniform[0].spec} is a uniform format; give it in --bits")
     methods = [parse_method(f"fixed{b}") for b in bits]
+    mixed = [method_for("fixed", f) for f in formats]
+    methods += mixed
+    if len({m.name for m in methods}) != len(methods):
+        raise InputError("--formats: a format is given twice")
     if not args.no_float:
         methods.append(parse_method("float"))
     weights, model, half, angles, samples, pairs = _setup(args)
     print(_describe(args, model, half, samples, angles))
-    print(f"word widths: {', '.join(map(str, bits))} (F = W/2 - 1)", flush=True)
-    short = {m.name: (f"W{m.bits}" if m.bits else m.key) for m in methods}
+    print(f"word widths: {', '.join(map(str, bits)) or 'none'} (F = W/2 - 1); mixed formats: "
+          f"{', '.join(f.spec for f in formats) or 'none'}", flush=True)
+    short = {m.name: (m.fmt.spec if m.fmt is not None else f"W{m.bits}" if m.bits else m.key)
+             for m in methods}
     with Runner(methods, weights, max_iter=args.max_iter, xtol=args.xtol) as runner:
         runner.open()
         rows = run_all(pairs, runner, args.split, log=lambda s: print(s, flush=True), short=short)
@@ -268,7 +291,11 @@ def run_quant(args) -> int:
                 continue
             be = runner.backends[m.name]
             st = be.total_stats
-            sat_rows.append({"bits": m.bits, "frac": be.fmt.frac, "extractions": be.calls,
+            fmt = be.fmt  # resolved: the F_w,l the model got
+            sat_rows.append({"format": fmt.spec, "bits": fmt.bits, "frac": fmt.frac,
+                             "weight_bits": fmt.weight_bits,
+                             "weight_frac": "/".join(map(str, fmt.weight_fracs(len(weights.layers)))),
+                             "extractions": be.calls,
                              "inputs_saturated": st.inputs, "input_values": st.input_count,
                              "weights_saturated": sum(st.weights), "biases_saturated": sum(st.biases),
                              "outputs_high": sum(st.outputs_high), "outputs_low": sum(st.outputs_low),
@@ -284,22 +311,48 @@ def run_quant(args) -> int:
     print()
     _print_table(summary, methods, angles, "rot_median", "median rotation error [deg]")
     _print_table(summary, methods, angles, "trans_median", "median translation error [unit cube]")
-    print("saturation over all extractions (outputs clipped at the top / bottom of the W-bit "
+    _print_table(summary, methods, angles, "ok_1deg", "share of pairs with rotation error < 1 deg")
+    print("saturation over all extractions (outputs clipped at the top / bottom of the W_a-bit "
           "range, before ReLU; parameters clipped when quantized):")
-    print(f"{'W':>3} {'F':>3} {'extractions':>11} {'inputs':>7} {'weights':>7} {'biases':>6} "
-          f"{'out>max':>9} {'out<min':>9} {'outputs':>12}  per layer out>max")
+    print(f"{'format':>24} {'F_w,l':>16} {'extractions':>11} {'inputs':>7} {'weights':>7} "
+          f"{'biases':>6} {'out>max':>9} {'out<min':>9} {'outputs':>12}  per layer out>max")
     for r in sat_rows:
-        print(f"{r['bits']:3d} {r['frac']:3d} {r['extractions']:11d} {r['inputs_saturated']:7d} "
-              f"{r['weights_saturated']:7d} {r['biases_saturated']:6d} {r['outputs_high']:9d} "
-              f"{r['outputs_low']:9d} {r['outputs']:12d}  {r['per_layer_high']}")
-    title = (f"PointNetLK fixed point vs word width, ModelNet40 {args.split} classes "
+        print(f"{r['format']:>24} {r['weight_frac']:>16} {r['extractions']:11d} "
+              f"{r['inputs_saturated']:7d} {r['weights_saturated']:7d} {r['biases_saturated']:6d} "
+              f"{r['outputs_high']:9d} {r['outputs_low']:9d} {r['outputs']:12d}  "
+              f"{r['per_layer_high']}")
+    comparisons = {}
+    names = {m.name for m in methods}
+    if "pointnetlk-fixed-w32" in names:
+        print("\nagainst fixed W=32 on the pairs with theta <= 50 deg (registered: rotation error "
+              "< 1 deg; median rotation error over those pairs):")
+        for m in methods:
+            if m.kind != "lk" or m.name == "pointnetlk-fixed-w32":
+                continue
+            c = compare_registrations(rows, "pointnetlk-fixed-w32", m.name)
+            if not c:
+                continue
+            comparisons[m.name] = c
+            w20 = compare_registrations(rows, "pointnetlk-fixed-w20", m.name) \
+                if "pointnetlk-fixed-w20" in names else None
+            vs20 = (f", {w20['median_ref'] / w20['median']:.3g}x below W=20's"
+                    if w20 and w20["median"] > 0 else "")
+            print(f"  {short[m.name]:>12}: registers {c['registered']}/{c['pairs']} "
+                  f"(W=32 {c['registered_ref']}), {'the same pairs' if c['same_pairs'] else 'OTHER pairs'}"
+                  f"; median {c['median']:.3g} deg = {c['ratio']:.3g}x W=32's "
+                  f"{c['median_ref']:.3g}{vs20}")
+    title = (f"PointNetLK fixed point vs number format, ModelNet40 {args.split} classes "
              f"({_shapes(samples)}, N = {args.num_points}); trained on {half}")
     sel = [a for a in angles if a in (10, 30, 45, 50, 60, 70, 90)] or angles
     png = plot_errors_vs_bits(summary, bits, sel, None if args.no_float else "pointnetlk-float",
-                              out / f"{stem}.png", title)
+                              out / f"{stem}.png", title,
+                              mixed=[(m.name, short[m.name], m.fmt.bits) for m in mixed])
     (out / f"{stem}.json").write_text(json.dumps(
         {"model": model, "split": args.split, "train_half": half, "samples": [s.name for s in samples],
-         "angles": angles, "bits": bits, "summary": _json_summary(summary), "saturation": sat_rows},
-        indent=1))
+         "angles": angles, "bits": bits, "formats": [f.spec for f in formats],
+         "summary": _json_summary(summary), "saturation": sat_rows,
+         "vs_w32": {k: {**v, "per_angle_medians": {str(a): m for a, m in v["per_angle_medians"].items()}}
+                    for k, v in comparisons.items()}},
+        indent=1, default=list))
     print(f"wrote {csv_path}, {sat_path}, {png} and {out / (stem + '.json')}")
     return 0

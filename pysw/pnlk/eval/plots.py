@@ -84,14 +84,18 @@ def plot_errors_vs_angle(summary: dict, methods: list, path: str | os.PathLike,
 
 
 def plot_errors_vs_bits(summary: dict, bits: list[int], angles: list[float], float_name: str | None,
-                        path: str | os.PathLike, title: str) -> Path:
-    """Top: median errors against theta, one line per W (and float). Bottom: median errors
-    against W, one line per theta."""
+                        path: str | os.PathLike, title: str,
+                        mixed: list[tuple[str, str, int]] = ()) -> Path:
+    """Top: median errors against theta, one line per W, per mixed format (dashed) and float.
+    Bottom: median errors against W, one line per theta; a mixed format (``mixed``: method name,
+    label, W_a) is a star at its W_a, in its theta's colour, labelled once."""
     plt = _plt()
     fig, axes = plt.subplots(2, 2, figsize=(11, 8))
     names = [(f"pointnetlk-fixed-w{w}", f"fixed W={w}") for w in bits]
+    names += [(name, f"fixed {label}") for name, label, _ in mixed]
     if float_name:
         names.append((float_name, "float (reference)"))
+    mixed_names = {name for name, _, _ in mixed}
     for col, (what, unit) in enumerate((("rot", "median rotation error [deg]"),
                                         ("trans", "median translation error [unit-cube units]"))):
         ax = axes[0, col]
@@ -101,6 +105,8 @@ def plot_errors_vs_bits(summary: dict, bits: list[int], angles: list[float], flo
                 st = _style(i, name)
                 if name == float_name:
                     st.update(color="k", ls=":", marker="")
+                elif name in mixed_names:
+                    st.update(ls="--", marker="*", ms=8)
                 ax.plot([p[0] for p in pts], [max(p[1], FLOOR[what]) for p in pts], label=label, **st)
         ax.set_xlabel(r"initial rotation angle $\theta$ [deg]")
         ax.set_ylabel(unit)
@@ -115,10 +121,20 @@ def plot_errors_vs_bits(summary: dict, bits: list[int], angles: list[float], flo
             if all(v is None for v in y):
                 continue
             xs = [w for w, v in zip(bits, y) if v is not None]
+            st = _style(i, f"angle-{i}")
             ax.plot(xs, [max(v, FLOOR[what]) for v in y if v is not None],
-                    label=rf"$\theta$ = {a:g} deg", **_style(i, f"angle-{i}"))
-        ax.set_xlabel("word width W [bits] (F = W/2 - 1 fraction bits)")
-        ax.set_xticks(bits)
+                    label=rf"$\theta$ = {a:g} deg", **st)
+            for j, (name, label, wa) in enumerate(mixed):
+                v = summary.get((name, a), {}).get(f"{what}_median")
+                if v is not None:
+                    ax.plot([wa], [max(v, FLOOR[what])], ls="", marker="*", ms=10,
+                            color=st["color"])
+                    if i == 0:
+                        ax.annotate(label, (wa, max(v, FLOOR[what])), fontsize=7,
+                                    textcoords="offset points", xytext=(4, -10 - 8 * (j % 2)))
+        ax.set_xlabel("word width W or W_a [bits] (lines: uniform, F = W/2 - 1; stars: mixed "
+                      "formats, weights W_w)")
+        ax.set_xticks(sorted(set(bits) | {wa for _, _, wa in mixed}))
         ax.set_ylabel(unit)
         ax.set_yscale("log")
         lo, hi = ax.get_ylim()

@@ -181,6 +181,34 @@ def summarize(rows: list[dict], key: str = "angle_deg") -> dict[tuple[str, float
     return out
 
 
+def compare_registrations(rows: list[dict], ref: str, other: str, max_angle: float = 50.0,
+                          ok_deg: float = 1.0) -> dict | None:
+    """Method ``other`` against ``ref`` on their common pairs with theta <= ``max_angle``: which
+    pairs each registers (rotation error < ``ok_deg``), and their median rotation errors (over
+    all those pairs, and per angle)."""
+    idx = {(r["sample"], r["angle_deg"]): r for r in rows
+           if r["method"] == ref and r["angle_deg"] <= max_angle}
+    both = [(idx[(r["sample"], r["angle_deg"])], r) for r in rows
+            if r["method"] == other and (r["sample"], r["angle_deg"]) in idx]
+    if not both:
+        return None
+    reg_ref = {(x["sample"], x["angle_deg"]) for x, _ in both if x["rot_err_deg"] < ok_deg}
+    reg_oth = {(y["sample"], y["angle_deg"]) for _, y in both if y["rot_err_deg"] < ok_deg}
+    med_ref = float(np.median([x["rot_err_deg"] for x, _ in both]))
+    med_oth = float(np.median([y["rot_err_deg"] for _, y in both]))
+    per_angle = {}
+    for a in sorted({x["angle_deg"] for x, _ in both}):
+        xs = [x["rot_err_deg"] for x, _ in both if x["angle_deg"] == a]
+        ys = [y["rot_err_deg"] for x, y in both if x["angle_deg"] == a]
+        per_angle[a] = (float(np.median(xs)), float(np.median(ys)))
+    return {"pairs": len(both), "max_angle": max_angle, "registered_ref": len(reg_ref),
+            "registered": len(reg_oth), "same_pairs": reg_ref == reg_oth,
+            "only_ref": sorted(reg_ref - reg_oth), "only_other": sorted(reg_oth - reg_ref),
+            "median_ref": med_ref, "median": med_oth,
+            "ratio": med_oth / med_ref if med_ref > 0 else float("inf"),
+            "per_angle_medians": per_angle}
+
+
 def compare_transforms(rows: list[dict], a: str, b: str) -> dict | None:
     """Where methods ``a`` and ``b`` ran on the same pairs: how far apart their results are."""
     idx = {(r["sample"], r["angle_deg"]): r for r in rows if r["method"] == a}
