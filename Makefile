@@ -136,15 +136,20 @@ clean:
 # is CONFIG=<name> (pnlk sim --list) when given, else PNLK_W, PNLK_F, PNLK_DIMS and PNLK_PAR
 # (default: the paper's widths at W=32 with the HLS core's own parallelism policy), for example
 # `make hls-ip BOARD=ultra96v2 PNLK_W=16 PNLK_DIMS=3-64-128-1024`, then the same for bitstream.
+# PNLK_WW (and PNLK_FW=F1,...,FL, default: the packaged model's) make the formats mixed: PNLK_W
+# and PNLK_F are then the activations' (docs/fixed_point.md).
 # `pnlk config` writes it to $(AMD_CONFIG), which the Tcl flows read (hls/pnlk_config.tcl).
 BOARD ?= zcu104
 CORE  ?= hls
 HLS_PART_zcu104    := xczu7ev-ffvc1156-2-e
 HLS_PART_ultra96v2 := xczu3eg-sbva484-1-e
 AMD_CONFIG := build/amd/pnlk_config.tcl
+AMD_FORMAT_ARGS = $(if $(PNLK_WW),--act-bits $(or $(PNLK_W),32) $(if $(PNLK_F),--act-frac $(PNLK_F)) \
+  --weight-bits $(PNLK_WW) $(if $(PNLK_FW),--weight-frac $(PNLK_FW)),\
+  --bits $(or $(PNLK_W),32) $(if $(PNLK_F),--frac $(PNLK_F)))
 AMD_CONFIG_ARGS = $(if $(filter command line environment,$(origin CONFIG)),$(CONFIG),\
-  --widths $(or $(PNLK_DIMS),3-64-64-64-128-1024) --bits $(or $(PNLK_W),32) \
-  $(if $(PNLK_F),--frac $(PNLK_F)) $(if $(PNLK_PAR),--par "$(PNLK_PAR)",--policy sparing))
+  --widths $(or $(PNLK_DIMS),3-64-64-64-128-1024) $(AMD_FORMAT_ARGS) \
+  $(if $(PNLK_PAR),--par "$(PNLK_PAR)",--policy sparing))
 
 .PHONY: hls-csim hls-ip bitstream
 
