@@ -144,7 +144,7 @@ def test_mixed_configuration_rules_and_defaults():
     # a configuration round-trips through asdict, as the testbench and the simulated board take it
     from dataclasses import asdict
 
-    m = CONFIGS["small-a32w24"]
+    m = CONFIGS["small-a28w32"]
     assert CoreConfig(**asdict(m)) == m
     with pytest.raises(InputError, match="bad: .*: 3 weight fraction bits F_w,l given for a model of 2"):
         CoreConfig("bad", (3, 8, 16), (1, 2), 20, weight_bits=12, weight_frac=(1, 2, 3))

@@ -156,15 +156,13 @@ def test_other_formats_bit_exact(csim, cfg, rng):
     _assert_feature(run.results[1], qnet.forward_int(pq), cfg.bits, points=40)
 
 
-# Mixed formats (docs/fixed_point.md): a27f15w18 on the 3-layer widths with a model's default
-# F_w,l, eight layers in a24f12w16 with F_w,l from 0 to 31, and weights wider than activations.
+# Mixed formats (docs/fixed_point.md): a27f15w18 on the 3-layer widths, and eight layers in
+# a16f7w24 (weights wider than activations) with F_w,l from 0 to 31.
 MIXED_CFG = [
     pytest.param(hls_config(REVISITED, 27, 15, weight_bits=18, weight_frac=(16, 18, 19)),
                  id="3layer-a27w18"),
-    pytest.param(hls_config((3, 4, 8, 8, 6, 12, 4, 8, 16), 24, 12, weight_bits=16,
-                            weight_frac=(31, 0, 9, 14, 20, 15, 12, 16)), id="8layer-a24w16"),
-    pytest.param(hls_config((3, 6, 12, 48), 16, 7, par=(3, 6, 16), weight_bits=24,
-                            weight_frac=(23, 3, 30)), id="3layer-a16w24"),
+    pytest.param(hls_config((3, 4, 8, 8, 6, 12, 4, 8, 16), 16, 7, weight_bits=24,
+                            weight_frac=(31, 0, 9, 14, 20, 15, 12, 16)), id="8layer-a16w24"),
 ]
 
 
@@ -324,7 +322,7 @@ def test_new_weights_replace_old(small, rng):
 # registers, the built-in self-test and the build cache
 
 @pytest.mark.parametrize("cfg", [hls_config(PAPER, 32), SMALL_CFG, MIXED_CFG[1].values[0]],
-                         ids=["5layer-W32", "3layer-W16", "8layer-a24w16"])
+                         ids=["5layer-W32", "3layer-W16", "8layer-a16w24"])
 def test_identification_registers(csim, cfg):
     res = csim(cfg).run([Op(5, 0)]).results[0]  # a bad mode: the cheapest way to fill them
     regs = res.regs

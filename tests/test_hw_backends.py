@@ -181,11 +181,11 @@ def test_cli_features_rtl_raw_matches_fixed(tmp_path, small_weights):
     assert np.array_equal(np.load(tmp_path / "r.npy"), np.load(tmp_path / "f.npy"))
 
 
-MIXED = ["--act-bits", "27", "--act-frac", "15", "--weight-bits", "18", "--weight-frac", "14,17,20"]
+MIXED = ["--act-bits", "28", "--act-frac", "14", "--weight-bits", "32", "--weight-frac", "31,28,29"]
 
 
 def test_rtl_backend_in_mixed_formats(tmp_path, small_weights):
-    """a27f15w18 on the small-a27w18 build: the CLI's format options reach the core, whose
+    """a28f14w32 on the small-a28w32 build: the CLI's format options reach the core, whose
     registers the driver reads back; its raw words equal the fixed model's; a model quantized to
     other F_w,l is refused."""
     npz = small_weights.save(tmp_path / "w.npz")
@@ -193,16 +193,16 @@ def test_rtl_backend_in_mixed_formats(tmp_path, small_weights):
     np.save(cloud, np.random.default_rng(5).uniform(-1, 1, (24, 3)))
     out = pnlk("features", cloud, "--weights", npz, "--backend", "rtl", *MIXED, "--raw",
                "-o", tmp_path / "r.npy")
-    assert "rtl (small-a27w18, W_a=27,F_a=15,W_w=18,F_w=14/17/20)" in out
+    assert "rtl (small-a28w32, W_a=28,F_a=14,W_w=32,F_w=31/28/29)" in out
     pnlk("features", cloud, "--weights", npz, "--backend", "fixed", *MIXED, "--raw",
          "-o", tmp_path / "f.npy")
     assert np.array_equal(np.load(tmp_path / "r.npy"), np.load(tmp_path / "f.npy"))
     # the default rule gives this model other fractions than the core's: refused, clearly
-    with pytest.raises(WeightsError, match="driver is set to W_a=27 F_a=15 W_w=18 F_w=.* but "
-                                           "the core was built for W_a=27 F_a=15 W_w=18 "
-                                           "F_w=14/17/20"):
-        backends.create("rtl", small_weights, bits=27, frac=15, weight_bits=18,
-                        config="small-a27w18")
+    with pytest.raises(WeightsError, match="driver is set to W_a=28 F_a=14 W_w=32 F_w=.* but "
+                                           "the core was built for W_a=28 F_a=14 W_w=32 "
+                                           "F_w=31/28/29"):
+        backends.create("rtl", small_weights, bits=28, frac=14, weight_bits=32,
+                        config="small-a28w32")
 
 
 @pytest.mark.slow

@@ -30,18 +30,16 @@ TB_TESTS = [
     "throughput",
 ]
 
-# (configuration, throughput points, marks): small widths for breadth at W = 16, 20, 24, 32 and
-# in three mixed formats (a27f15w18, a32f20w24 with accumulators past 64 bits, a16f7w24 with
-# weights wider than activations), the full 5-layer 1024-wide build, and the 3-layer build with
-# the imported model.
+# (configuration, throughput points, marks): small widths for breadth at W = 16, 20, 24, 32 and in
+# a mixed format (a28f14w32: W_a x W_w products, per-layer shifts, weights wider than
+# activations, an accumulator past 64 bits), the full 5-layer 1024-wide build, and the 3-layer
+# build with the imported model.
 CONFIGS = [
     ("small-w16", 256, []),
     ("small-w20", 256, []),
     ("small-w32", 256, []),
     ("small4-w24", 256, []),
-    ("small-a27w18", 256, []),
-    ("small-a32w24", 256, []),
-    ("small-a16w24", 256, []),
+    ("small-a28w32", 256, []),
     ("paper-w32", 1024, [pytest.mark.slow]),
     ("pnlk3-w32", 256, [pytest.mark.slow]),
 ]

@@ -34,10 +34,10 @@ def export_dir(tmp_path, config):
     top = d / "pnlk_core.v"
     text = top.read_text()
     params = config.parameters()
-    for name in ("W", "F", "L"):
-        text, n = re.subn(rf"parameter {name}(\s*)= \d+", rf"parameter {name}\g<1>= {params[name]}", text, count=1)
+    for name in ("W", "F", "WW", "L"):
+        text, n = re.subn(rf"parameter {name}(\s*)= \w+", rf"parameter {name}\g<1>= {params[name]}", text, count=1)
         assert n == 1, name
-    for name in ("DIMS", "PAR"):
+    for name in ("DIMS", "PAR", "FW"):
         text, n = re.subn(rf"(parameter \[[^\]]+\] {name} = )\{{[^}}]*\}}", rf"\g<1>{params[name]}", text, count=1)
         assert n == 1, name
     top.write_text(text)

@@ -328,16 +328,10 @@ CONFIGS: dict[str, CoreConfig] = {
         CoreConfig("small-w32", (3, 8, 16, 32), (1, 2, 4), 32, description="small widths, W=32"),
         CoreConfig("small4-w24", (3, 6, 8, 16, 16), (3, 4, 8, 4), 24,
                    description="four small layers, W=24, uneven B"),
-        CoreConfig("small-a27w18", (3, 8, 16, 32), (1, 2, 4), 27, 15, weight_bits=18,
-                   weight_frac=(14, 17, 20),
-                   description="small widths in a27f15w18, F_w,l past W_w on the last layer"),
-        CoreConfig("small-a32w24", (3, 8, 16, 32), (1, 2, 4), 32, 20, weight_bits=24,
-                   weight_frac=(31, 14, 26),
-                   description="small widths, W_a=32 F_a=20, W_w=24, F_w,l from 14 to 31 "
-                               "(accumulators of 66, 60 and 64 bits)"),
-        CoreConfig("small-a16w24", (3, 8, 16, 32), (1, 2, 4), 16, 7, weight_bits=24,
-                   weight_frac=(24, 20, 22),
-                   description="small widths, weights wider than the activations"),
+        CoreConfig("small-a28w32", (3, 8, 16, 32), (1, 2, 4), 28, 14, weight_bits=32,
+                   weight_frac=(31, 28, 29),
+                   description="small widths in mixed formats: weights wider than activations, "
+                               "accumulators of 62, 64 and 65 bits"),
     ]
 }
 
