@@ -155,11 +155,11 @@ def test_shared_layer_modules_are_counted_per_instance():
         derive("pnlk_axil_regs", "$paramod\\pnlk_axil_regs\\ADDR_W=8", {"ADDR_W": 8})
         + derive("pnlk_maxpool", "$paramod$aa\\pnlk_maxpool", {"W": 16, "B": 4, "G": 8, "IDX_W": 16})
         + derive("pnlk_layer", "$paramod$l1\\pnlk_layer",
-                 {"W": 16, "F": 7, "D_IN": 3, "D_OUT": 8, "B": 1, "LAST": 0, "IDX_W": 16})
+                 {"W": 16, "F": 7, "WW": 16, "D_IN": 3, "D_OUT": 8, "B": 1, "LAST": 0, "IDX_W": 16})
         + derive("pnlk_layer", "$paramod$l2\\pnlk_layer",
-                 {"W": 16, "F": 7, "D_IN": 8, "D_OUT": 8, "B": 2, "LAST": 0, "IDX_W": 16})
+                 {"W": 16, "F": 7, "WW": 16, "D_IN": 8, "D_OUT": 8, "B": 2, "LAST": 0, "IDX_W": 16})
         + derive("pnlk_layer", "$paramod$l3\\pnlk_layer",
-                 {"W": 16, "F": 7, "D_IN": 8, "D_OUT": 32, "B": 4, "LAST": 1, "IDX_W": 16})
+                 {"W": 16, "F": 7, "WW": 16, "D_IN": 8, "D_OUT": 32, "B": 4, "LAST": 1, "IDX_W": 16})
         + ["mapping memory $paramod$l2\\pnlk_layer.gen_lane[0].wmem via $__XILINX_LUTRAM_SDP_",
            "mapping memory $paramod$l2\\pnlk_layer.gen_lane[1].wmem via $__XILINX_LUTRAM_SDP_"])
     mod = lambda cells: {"num_cells_by_type": cells}  # noqa: E731

@@ -15,9 +15,12 @@ def add_parser(sub) -> None:
                     "and check it fits, run the bit-exact cocotb regression on it, and print "
                     "predicted against actual for both.")
     p.add_argument("--board", choices=sorted(BOARDS), default=None, help="target board")
-    p.add_argument("--bits", "-W", type=int, default=32, metavar="W", help="word width (default 32)")
-    p.add_argument("--frac", "-F", type=int, default=None, metavar="F",
-                   help="fraction bits (default W/2 - 1)")
+    from .common import add_format_options
+
+    add_format_options(p, "the core")
+    p.add_argument("--weights", metavar="FILE", default=None,
+                   help="mixed formats without --weight-frac: the model whose default F_w,l the "
+                        "core is built for (default: the packaged model, if its widths match)")
     p.add_argument("--widths", default="3-64-64-64-128-1024", metavar="3-D1-..-DL",
                    help="layer widths (default the paper's 3-64-64-64-128-1024)")
     p.add_argument("--margin", type=float, default=0.8,
@@ -46,7 +49,10 @@ def run(args) -> int:
     if args.points < 16:
         raise InputError("--points must be at least 16 (steady state is measured from two runs)")
     board = get_board(args.board)
-    p = plan(board, _dashed(args.widths, "--widths"), args.bits, args.frac, args.margin)
+    widths = _dashed(args.widths, "--widths")
+    fmt = _format(args, widths)
+    p = plan(board, widths, fmt.bits, fmt.frac, args.margin, weight_bits=fmt.weight_bits,
+             weight_frac=fmt.weight_fracs(len(widths) - 1))
     named = _named_match(p.config)
     print(format_plan(p))
     if named:
@@ -57,11 +63,33 @@ def run(args) -> int:
     return confirm(p, simulate=not args.no_sim, points=args.points)
 
 
+def _format(args, widths):
+    """The format options resolved for ``widths``: without --weight-frac, the default F_w,l of
+    --weights (or of the packaged model where its widths match; else F_a in every layer, which
+    changes no resource the planner counts)."""
+    from ..model import default_weights_path, load_weights
+    from .common import format_from_args
+
+    fmt = format_from_args(args)
+    if fmt.resolved:
+        return fmt
+    path = args.weights or (default_weights_path() if default_weights_path().is_file() else None)
+    model = load_weights(path) if path else None
+    if model is not None and model.widths == tuple(widths):
+        return fmt.resolve(model.fold())
+    if args.weights:
+        from ..errors import InputError
+
+        raise InputError(f"--weights: the model has widths {'-'.join(map(str, model.widths))}, "
+                         f"not {'-'.join(map(str, widths))}")
+    return type(fmt)(fmt.bits, fmt.frac, fmt.weight_bits, fmt.frac)
+
+
 def _named_match(config):
     from ..synth.configs import CONFIGS
 
     for c in CONFIGS.values():
-        if (c.widths, c.par, c.bits, c.frac) == (config.widths, config.par, config.bits, config.frac):
+        if c.same_core(config):
             return c
     return None
 
@@ -124,14 +152,14 @@ def run_calibrate() -> int:
     from ..errors import InputError
     from ..paths import build_dir
     from ..synth import cost
-    from ..synth.configs import CoreConfig
+    from ..synth.cost import config_of_report
     from ..synth.flow import STAMP, directory, key
 
     reports = []
     for path in sorted((build_dir() / "synth").glob("*/report.json")):
         rep = json.loads(path.read_text())
         c = rep["config"]
-        cfg = CoreConfig(c["name"], tuple(c["widths"]), tuple(c["par"]), c["bits"], c["frac"])
+        cfg = config_of_report(c)
         if directory(cfg) == path.parent and is_current(path.parent / STAMP, path, key(cfg)):
             reports.append(rep)
         else:

@@ -17,10 +17,9 @@ def add_parser(sub) -> None:
                    help="instead of --config: layer widths, e.g. 3-64-128-1024")
     p.add_argument("--par", default=None, metavar="B1-..-BL",
                    help="with --widths: multipliers per layer (default: balanced, as pnlk sim does)")
-    p.add_argument("--bits", "-W", type=int, default=None, metavar="W",
-                   help="with --widths: word width (default 32)")
-    p.add_argument("--frac", "-F", type=int, default=None, metavar="F",
-                   help="with --widths: fraction bits (default W/2 - 1)")
+    from .common import add_format_options
+
+    add_format_options(p, "--widths (with --weight-frac for mixed formats)")
     p.add_argument("--predict", action="store_true",
                    help="print the cost model's prediction (pnlk/synth/cost_model.json) instead "
                         "of running Yosys: instant, and an estimate of an estimate; with --sweep, "
@@ -44,18 +43,27 @@ def config_from_args(args):
     from ..errors import InputError
     from ..synth.configs import get_config
 
+    formats = [k for k in ("bits", "frac", "act_bits", "act_frac", "weight_bits", "weight_frac")
+               if getattr(args, k) is not None]
     if args.widths is None:
-        if args.par is not None or args.bits is not None or args.frac is not None:
-            raise InputError("--par/--bits/--frac go with --widths (a named --config fixes them)")
+        if args.par is not None or formats:
+            raise InputError("--par and the format options go with --widths (a named --config "
+                             "fixes them)")
         return get_config(args.config or "paper-w32")
     if args.config is not None:
         raise InputError("give either --config or --widths, not both")
     from ..synth.configs import custom_config
 
+    from .common import format_from_args
+
     widths = _dashed(args.widths, "--widths")
     par = _dashed(args.par, "--par") if args.par else None
-    return custom_config(widths, args.bits or 32, args.frac, par=par,
-                         description="from the command line")
+    fmt = format_from_args(args)
+    if not fmt.resolved:
+        raise InputError("mixed formats with --widths need --weight-frac F1,...,FL (the layers' "
+                         "shifts are part of the hardware)")
+    return custom_config(widths, fmt.bits, fmt.frac, par=par, description="from the command line",
+                         weight_bits=fmt.weight_bits, weight_frac=fmt.weight_fracs(len(widths) - 1))
 
 
 def _dashed(text: str, what: str) -> tuple[int, ...]:

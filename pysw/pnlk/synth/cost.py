@@ -108,7 +108,7 @@ class Layer:
         """{memory: (copies, mapping)}: weight and bias bank per lane, one input buffer."""
         return {
             "wmem": (self.b, map_memory(self.groups * self.d_in, self.bits_w)),
-            "bmem": (self.b, map_memory(self.groups, self.bits_w)),
+            "bmem": (self.b, map_memory(self.groups, self.bits_a)),   # biases: activations
             "xbuf": (1, map_memory(3 * self.d_in, self.bits_a)),
         }
 
@@ -121,9 +121,17 @@ class Layer:
         return [1.0, w, self.b, self.b * w, self.b * w * lut_w, self.b * w * mux]
 
 
+def config_of_report(c: dict):
+    """The CoreConfig a report's "config" describes (reports before mixed formats are uniform)."""
+    from .configs import CoreConfig
+
+    return CoreConfig(c["name"], tuple(c["widths"]), tuple(c["par"]), c["bits"], c["frac"],
+                      weight_bits=c.get("weight_bits"), weight_frac=c.get("weight_frac"))
+
+
 def layers_of(config) -> list[Layer]:
     n = len(config.par)
-    return [Layer(d_in, d_out, b, config.bits, config.bits, l == n - 1)
+    return [Layer(d_in, d_out, b, config.bits, config.weight_bits, l == n - 1)
             for l, (d_in, d_out, b) in enumerate(zip(config.widths[:-1], config.widths[1:], config.par))]
 
 
@@ -212,7 +220,7 @@ def calibrate(reports: list[dict]) -> dict:
     rows = {"layer": [], "pool": [], "control": []}
     for rep in reports:
         c = rep["config"]
-        cfg = CoreConfig(c["name"], tuple(c["widths"]), tuple(c["par"]), c["bits"], c["frac"])
+        cfg = config_of_report(c)
         lay = layers_of(cfg)
         for e in rep["engines"]:
             res = e["resources"]
@@ -265,7 +273,7 @@ def compare(model: "CostModel", reports: list[dict]) -> list[dict]:
     out = []
     for rep in reports:
         c = rep["config"]
-        cfg = CoreConfig(c["name"], tuple(c["widths"]), tuple(c["par"]), c["bits"], c["frac"])
+        cfg = config_of_report(c)
         pred, act = model.predict(cfg)["total"], rep["total"]
         out.append({"config": c["name"], **{f"{k}_predicted": round(pred[k], 1) for k in
                                              ("dsp", "bram36", "lut", "ff")},

@@ -48,12 +48,18 @@ def _share(cost: dict, board: Board) -> float:
 
 
 def plan(board: Board, widths, bits: int, frac: int | None = None, margin: float = 0.8,
-         model: CostModel | None = None, name: str | None = None) -> Plan:
-    """The fastest configuration whose predicted resources fit ``margin`` x the board."""
+         model: CostModel | None = None, name: str | None = None,
+         weight_bits: int | None = None, weight_frac=None) -> Plan:
+    """The fastest configuration whose predicted resources fit ``margin`` x the board.
+
+    ``bits``, ``frac``: the activation format (the uniform W, F); ``weight_bits``,
+    ``weight_frac``: W_w and F_w,l as :class:`CoreConfig` takes them (default: uniform)."""
     if not 0 < margin <= 1:
         raise InputError(f"--margin must be in (0, 1], got {margin}")
     widths = tuple(int(d) for d in widths)
-    CoreConfig("check", widths, (1,) * (len(widths) - 1), bits, frac)  # validates widths, W, F
+    check = CoreConfig("check", widths, (1,) * (len(widths) - 1), bits, frac,
+                       weight_bits=weight_bits, weight_frac=weight_frac)  # validates everything
+    wbits = check.weight_bits
     model = model or CostModel.load()
     n = len(widths) - 1
     options = []
@@ -61,7 +67,7 @@ def plan(board: Board, widths, bits: int, frac: int | None = None, margin: float
         last = l == n - 1
         opts = []
         for b in _candidates(d_in, d_out, last):
-            cost = model.layer(Layer(d_in, d_out, b, bits, bits, last))
+            cost = model.layer(Layer(d_in, d_out, b, bits, wbits, last))
             if last:
                 pool = model.maxpool(b, d_out // b, bits)
                 ctl = model.control(b, bits)
@@ -80,12 +86,14 @@ def plan(board: Board, widths, bits: int, frac: int | None = None, margin: float
                          budget, board)
         if best is None:
             continue
-        cfg = CoreConfig(name or _name(board, widths, best, bits), widths, best, bits, frac,
-                         description=f"planned for {board.name}")
+        cfg = CoreConfig(name or _name(board, widths, best, check), widths, best, bits, frac,
+                         description=f"planned for {board.name}", weight_bits=weight_bits,
+                         weight_frac=check.weight_frac)
         predicted = model.predict(cfg)
         if all(predicted["total"][k] <= budget[k] for k in RESOURCES):
             return Plan(cfg, board, margin, predicted, cfg.ideal_interval, considered)
-    raise InputError(f"no configuration of {'-'.join(map(str, widths))} at W={bits} fits "
+    raise InputError(f"no configuration of {'-'.join(map(str, widths))} at "
+                     f"{check.describe_format()} fits "
                      f"{board.name} within {margin:.0%} of its resources, not even B_l = 1")
 
 
@@ -116,13 +124,14 @@ def _best_fit(layers: list[list[tuple[int, dict]]], budget: dict, board: Board):
     return best
 
 
-def _name(board: Board, widths, par, bits: int) -> str:
-    return f"{board.name}-w{bits}-" + "-".join(map(str, par))
+def _name(board: Board, widths, par, check: CoreConfig) -> str:
+    fmt = f"w{check.bits}" if check.is_uniform else f"a{check.bits}w{check.weight_bits}"
+    return f"{board.name}-{fmt}-" + "-".join(map(str, par))
 
 
 def format_plan(p: Plan) -> str:
     c, t, b = p.config, p.predicted["total"], p.budget()
-    lines = [f"== pnlk plan: {p.board.name} ({p.board.part}), W={c.bits} F={c.frac}, widths "
+    lines = [f"== pnlk plan: {p.board.name} ({p.board.part}), {c.describe_format()}, widths "
              f"{'-'.join(map(str, c.widths))}, margin {p.margin:.0%}",
              f"   chosen B = {'-'.join(map(str, c.par))} ({c.multipliers} multipliers): "
              f"{p.interval} cycles per point (stages {c.stage_cycles()}); "

@@ -122,7 +122,7 @@ def engines_of(config) -> list[dict]:
     Memory geometry per lane (pnlk_layer.v): weights G*D_in words, biases G words, one input
     buffer of 3 point slots (3*D_in words) per layer; the max-pool holds G_L words per lane.
     """
-    w = config.bits
+    w, ww = config.bits, config.weight_bits   # activations W_a (and biases), weights W_w
     out = []
     for l, (d_in, d_out, b) in enumerate(zip(config.widths[:-1], config.widths[1:], config.par),
                                          start=1):
@@ -130,10 +130,10 @@ def engines_of(config) -> list[dict]:
         last = int(l == config.num_layers)
         out.append({
             "name": f"layer {l}", "kind": "layer", "layer": l, "base": "pnlk_layer",
-            "params": {"W": w, "F": config.frac, "D_IN": d_in, "D_OUT": d_out, "B": b,
-                       "LAST": last},
-            "multipliers": b, "operand_bits": [w, w],
-            "memories": {"wmem": {"count": b, "depth": g * d_in, "width": w},
+            "params": {"W": w, "F": config.weight_frac[l - 1], "WW": ww, "D_IN": d_in,
+                       "D_OUT": d_out, "B": b, "LAST": last},
+            "multipliers": b, "operand_bits": [w, ww],
+            "memories": {"wmem": {"count": b, "depth": g * d_in, "width": ww},
                          "bmem": {"count": b, "depth": g, "width": w},
                          "xbuf": {"count": 1, "depth": 3 * d_in, "width": w}},
         })
@@ -196,7 +196,8 @@ def build_report(config, stat: dict, log_text: str) -> dict:
                              "a module was not mapped to a layer engine")
     return {
         "config": {"name": config.name, "widths": list(config.widths), "par": list(config.par),
-                   "bits": config.bits, "frac": config.frac, "multipliers": config.multipliers,
+                   "bits": config.bits, "frac": config.frac, "weight_bits": config.weight_bits,
+                   "weight_frac": list(config.weight_frac), "multipliers": config.multipliers,
                    "ideal_interval": config.ideal_interval},
         "total": total,
         "engines": engines,
@@ -218,12 +219,21 @@ def _fmt(v) -> str:
     return f"{int(v):,}"
 
 
+def _format_of(c: dict) -> str:
+    """W=32 F=15, or W_a=27 F_a=15 W_w=18 F_w=14/17/17/17/18 (a report's "config")."""
+    fw = c.get("weight_frac")
+    if c.get("weight_bits", c["bits"]) == c["bits"] and (fw is None or set(fw) == {c["frac"]}):
+        return f"W={c['bits']} F={c['frac']}"
+    return (f"W_a={c['bits']} F_a={c['frac']} W_w={c['weight_bits']} "
+            f"F_w={'/'.join(map(str, fw))}")
+
+
 def format_table(report: dict) -> str:
     """The resource table: the whole core, each engine (per instance x instances), the boards."""
     c = report["config"]
     y = report.get("yosys", {})
     head = (f"== Yosys resource estimate: {c['name']}: widths {'-'.join(map(str, c['widths']))}, "
-            f"W={c['bits']} F={c['frac']}, B={'/'.join(map(str, c['par']))} "
+            f"{_format_of(c)}, B={'/'.join(map(str, c['par']))} "
             f"({c['multipliers']} multipliers, {c['ideal_interval']} cycles/point ideal)")
     lines = [head]
     if y:
