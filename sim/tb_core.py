@@ -29,7 +29,7 @@ import cocotb
 from pnlk.hw import protocol
 from pnlk.model import load_weights, random_weights
 from pnlk.model.weights import LayerParams, Weights
-from pnlk.quant import QuantizedNet, SaturationStats, float_error_bound
+from pnlk.quant import QuantizedNet, SaturationStats, fit_weight_fractions, float_error_bound
 from pnlk.hw.config import CoreConfig
 from pnlk.sim.regression import (pause_variants, random_operation_count, regression_clouds,
                                  replay_hint)
@@ -47,7 +47,9 @@ PAUSES = pause_variants(CORE) if CORE else [(False, False)]
 def _model():
     if CFG.get("weights"):
         return load_weights(CFG["weights"])
-    return random_weights(CORE.widths, seed=SEED)
+    w = random_weights(CORE.widths, seed=SEED)
+    # a mixed core is built for its F_w,l: random layers scaled to them (exactly, by 2**k)
+    return w if CORE.is_uniform else fit_weight_fractions(w, CORE.fmt)
 
 
 WEIGHTS = _model() if CORE else None
@@ -219,11 +221,15 @@ async def registers_reset_and_access(dut):
     record("version", f"0x{ver:08X}")
     fmt = await tb.read("CFG_FORMAT")
     assert (tb.field("CFG_FORMAT", "W", fmt), tb.field("CFG_FORMAT", "F", fmt),
-            tb.field("CFG_FORMAT", "LAYERS", fmt)) == (CORE.bits, CORE.frac, CORE.num_layers)
+            tb.field("CFG_FORMAT", "LAYERS", fmt), tb.field("CFG_FORMAT", "WW", fmt)) == \
+        (CORE.bits, CORE.frac, CORE.num_layers, CORE.weight_bits)
     dims = [await tb.read("CFG_DIM", i) for i in range(rm["CFG_DIM"].count)]
     pars = [await tb.read("CFG_PAR", i) for i in range(rm["CFG_PAR"].count)]
     assert dims == list(CORE.widths) + [0] * (len(dims) - len(CORE.widths)), dims
-    assert pars == list(CORE.par) + [0] * (len(pars) - len(CORE.par)), pars
+    pad = [0] * (len(pars) - len(CORE.par))
+    assert [tb.field("CFG_PAR", "B", v) for v in pars] == list(CORE.par) + pad, pars
+    assert [tb.field("CFG_PAR", "FW", v) for v in pars] == list(CORE.weight_frac) + pad, pars
+    assert all(v >> 24 == 0 for v in pars), pars
     # read/write registers keep what is written; byte strobes are honoured
     await tb.write("NUM_POINTS", 0x12345678)
     await tb.write("MODE", 0xA5A5_0001)
@@ -514,9 +520,10 @@ async def extreme_values_bit_exact(dut, idle, backpressure):
     fmt = CORE.fmt
     folded = WEIGHTS.fold()
     rng = np.random.default_rng(21)
+    top = [fmt.weight_format(l, CORE.num_layers).max_real for l in range(CORE.num_layers)]
     big = type(folded)(
-        weights=[np.clip(rng.normal(0, 1, w.shape) * fmt.max_real, -fmt.max_real, fmt.max_real)
-                 for w in folded.weights],
+        weights=[np.clip(rng.normal(0, 1, w.shape) * t, -t, t)
+                 for w, t in zip(folded.weights, top)],
         biases=[rng.uniform(-1, 1, b.shape) * fmt.max_real for b in folded.biases])
     saved, QNET = QNET, QuantizedNet(big, fmt)
     try:

@@ -182,8 +182,7 @@ class ProtocolModel:
             return v
         fixed = {"WORDS": self.words, "WEIGHT_CRC": self.crc, "POINTS": self.points,
                  "CORE_ID": self.rm.core_id, "VERSION": self.version(),
-                 "CFG_FORMAT": self.fmt.bits | (self.fmt.frac << 8) | ((len(self.widths) - 1) << 16)
-                 | (self.argmax_bits << 20)}
+                 "CFG_FORMAT": self.cfg_format()}
         if name in fixed:
             return fixed[name]
         if name == "CFG_DIM":
@@ -195,6 +194,13 @@ class ProtocolModel:
     def read_offset(self, offset: int) -> int:
         """A read of an offset that holds no register (unmapped or the reserved +4 word): 0."""
         return 0
+
+    def cfg_format(self) -> int:
+        """CFG_FORMAT of this build: W_a, F_a, L, W_w and ARG_W in their fields."""
+        reg = self.rm["CFG_FORMAT"]
+        values = {"W": self.fmt.bits, "F": self.fmt.frac, "LAYERS": len(self.widths) - 1,
+                  "WW": self.fmt.weight_bits, "ARG_W": self.argmax_bits}
+        return sum(v << reg.field(name).lsb for name, v in values.items())
 
     def version(self) -> int:
         major, minor = self.rm.protocol_version

@@ -108,7 +108,7 @@ class Layer:
         """{memory: (copies, mapping)}: weight and bias bank per lane, one input buffer."""
         return {
             "wmem": (self.b, map_memory(self.groups * self.d_in, self.bits_w)),
-            "bmem": (self.b, map_memory(self.groups, self.bits_w)),
+            "bmem": (self.b, map_memory(self.groups, self.bits_a)),   # biases: activations
             "xbuf": (1, map_memory(3 * self.d_in, self.bits_a)),
         }
 
@@ -121,9 +121,17 @@ class Layer:
         return [1.0, w, self.b, self.b * w, self.b * w * lut_w, self.b * w * mux]
 
 
+def config_of_report(c: dict):
+    """The CoreConfig a report's "config" describes (reports before mixed formats are uniform)."""
+    from .configs import CoreConfig
+
+    return CoreConfig(c["name"], tuple(c["widths"]), tuple(c["par"]), c["bits"], c["frac"],
+                      weight_bits=c.get("weight_bits"), weight_frac=c.get("weight_frac"))
+
+
 def layers_of(config) -> list[Layer]:
     n = len(config.par)
-    return [Layer(d_in, d_out, b, config.bits, config.bits, l == n - 1)
+    return [Layer(d_in, d_out, b, config.bits, config.weight_bits, l == n - 1)
             for l, (d_in, d_out, b) in enumerate(zip(config.widths[:-1], config.widths[1:], config.par))]
 
 
@@ -207,12 +215,11 @@ def calibrate(reports: list[dict]) -> dict:
     """Fit the LUT/FF coefficients to the engines of ``reports`` (Yosys report dicts)."""
     import numpy as np
 
-    from .configs import CoreConfig
 
     rows = {"layer": [], "pool": [], "control": []}
     for rep in reports:
         c = rep["config"]
-        cfg = CoreConfig(c["name"], tuple(c["widths"]), tuple(c["par"]), c["bits"], c["frac"])
+        cfg = config_of_report(c)
         lay = layers_of(cfg)
         for e in rep["engines"]:
             res = e["resources"]
@@ -260,12 +267,11 @@ def save(model: dict, path: Path = MODEL_PATH) -> Path:
 
 def compare(model: "CostModel", reports: list[dict]) -> list[dict]:
     """Predicted against Yosys, per report: DSP, BRAM36, LUT (logic + LUTRAM + SRL) and FF."""
-    from .configs import CoreConfig
 
     out = []
     for rep in reports:
         c = rep["config"]
-        cfg = CoreConfig(c["name"], tuple(c["widths"]), tuple(c["par"]), c["bits"], c["frac"])
+        cfg = config_of_report(c)
         pred, act = model.predict(cfg)["total"], rep["total"]
         out.append({"config": c["name"], **{f"{k}_predicted": round(pred[k], 1) for k in
                                              ("dsp", "bram36", "lut", "ff")},
