@@ -41,15 +41,22 @@ class Build:
     includes: list[Path] = field(default_factory=list)
     waves: bool = False
     root: Path | None = None
+    #: variables for the make that compiles the Verilated C++ (e.g. OPT_FAST, the -O of the
+    #: per-cycle code; Verilator's own default is -Os)
+    make_vars: dict[str, str] = field(default_factory=dict)
+    #: a C++ main of our own instead of cocotb's: a plain Verilator executable, no VPI
+    #: (the raw harness of pnlk.sim.raw)
+    harness: Path | None = None
 
     def key(self) -> str:
         h = hashlib.sha256()
-        for src in sorted(self.sources) + sorted(self._include_files()):
+        files = sorted(self.sources) + sorted(self._include_files())
+        for src in files + ([self.harness] if self.harness else []):
             h.update(str(src).encode())
             h.update(Path(src).read_bytes())
         waves = ("fst" if fst_available() else "vcd") if self.waves else None
         h.update(json.dumps([self.toplevel, sorted(self.parameters.items()), self.build_args,
-                             waves], sort_keys=True).encode())
+                             waves, sorted(self.make_vars.items())], sort_keys=True).encode())
         return h.hexdigest()[:16]
 
     def _include_files(self) -> list[Path]:
@@ -78,11 +85,18 @@ class Build:
             if self.is_current():
                 return self
             key = self.key()  # of the sources as Verilator is about to read them
+            self._drop_objects_built_otherwise()
             build_log = self.directory / "build.log"
             log(f"[pnlk] building {self.name} with Verilator (once; a full-size core takes about "
                 f"2 min on 2 cores), log: {build_log}")
             t0 = time.perf_counter()
-            runner = _verilator_runner()
+            if self.harness is not None:
+                self._build_harness(build_log)
+                write_stamp(self.directory / STAMP, key, name=self.name,
+                            parameters=self.parameters, make_vars=self.make_vars)
+                log(f"[pnlk] built {self.name} in {time.perf_counter() - t0:.1f} s")
+                return self
+            runner = _verilator_runner(make_vars=self.make_vars)
             args = list(self.build_args)
             if self.waves:
                 args += ["--trace-fst" if fst_available() else "--trace", "--trace-structs"]
@@ -102,9 +116,52 @@ class Build:
                     if build_log.is_file() else ""
                 raise SimulationError(f"Verilator build of {self.name} failed ({e}); the end of "
                                       f"{build_log}:\n{tail}") from None
-            write_stamp(self.directory / STAMP, key, name=self.name, parameters=self.parameters)
+            write_stamp(self.directory / STAMP, key, name=self.name, parameters=self.parameters,
+                        make_vars=self.make_vars)
             log(f"[pnlk] built {self.name} in {time.perf_counter() - t0:.1f} s")
         return self
+
+    def _drop_objects_built_otherwise(self) -> None:
+        """make rebuilds what changed, not what was compiled with other flags: objects of an
+        earlier build with other make variables (or of unknown ones) are removed first."""
+        try:
+            old = json.loads((self.directory / STAMP).read_text()).get("make_vars")
+        except (OSError, ValueError):
+            old = None
+        if old == self.make_vars:
+            return
+        for f in list(self.directory.glob("*.o")) + list(self.directory.glob("*.gch")) + \
+                list(self.directory.glob("*.a")) + [self.executable]:
+            with contextlib.suppress(FileNotFoundError):
+                f.unlink()
+
+    def _build_harness(self, build_log: Path) -> None:
+        """Verilate with our own C++ main (``harness``): the same sources, parameters, flags and
+        make variables as the cocotb build, without cocotb's main and VPI library."""
+        import subprocess
+
+        cmd = ["verilator", "--cc", "--exe", "--build", "-j", str(max(1, os.cpu_count() or 1)),
+               "-Mdir", str(self.directory), "--top-module", self.toplevel, "--prefix", "Vtop",
+               "-o", self.toplevel, *self.build_args,
+               *[f"-I{i}" for i in self.includes],
+               *[f"-G{k}={v}" for k, v in self.parameters.items()],
+               "-CFLAGS", " ".join(f"-I{i}" for i in self.harness_includes()),
+               *(["-MAKEFLAGS", " ".join(f"{k}={v}" for k, v in self.make_vars.items())]
+                 if self.make_vars else []),
+               str(self.harness), *[str(s) for s in self.sources]]
+        with open(build_log, "w") as out:
+            out.write(" ".join(cmd) + "\n")
+            out.flush()
+            r = subprocess.run(cmd, stdout=out, stderr=subprocess.STDOUT, cwd=self.directory)
+        if r.returncode != 0:
+            tail = "\n".join("    " + line for line in
+                             build_log.read_text(errors="replace").splitlines()[-25:])
+            raise SimulationError(f"Verilator build of {self.name} failed (status "
+                                  f"{r.returncode}); the end of {build_log}:\n{tail}")
+
+    def harness_includes(self) -> list[Path]:
+        """Where the harness finds its headers: its own folder and the generated register map."""
+        return [Path(self.harness).parent, repo_root() / "hls"]
 
     def run(self, test_module: str, test_dir: Path | None = None, testcase: str | None = None,
             extra_env: dict | None = None, seed: int | None = None,
@@ -218,7 +275,7 @@ class Results:
             raise SimulationError(f"{what}: {len(self.failed)} cocotb test(s) failed:\n{lines}")
 
 
-def _verilator_runner(popen: dict | None = None):
+def _verilator_runner(popen: dict | None = None, make_vars: dict | None = None):
     """cocotb's Verilator runner without ``--public-flat-rw``, optionally launching in background.
 
     That flag makes every internal signal public, which stops Verilator from optimising the
@@ -226,7 +283,8 @@ def _verilator_runner(popen: dict | None = None):
     Instead sim/public.vlt makes the top-level ports public, which is all cocotb touches.
     With ``popen`` (keyword arguments of subprocess.Popen), ``test()`` starts the simulator and
     returns at once; the process is then ``runner.process``. ``popen="exec"`` replaces the
-    calling process by the simulator.
+    calling process by the simulator. ``make_vars`` go on the command line of the make that
+    compiles the model.
     """
     import subprocess
 
@@ -238,6 +296,7 @@ def _verilator_runner(popen: dict | None = None):
         def _build_command(self):
             cmds = super()._build_command()
             cmds[0] = [a for a in cmds[0] if a != "--public-flat-rw"]
+            cmds[1] += [f"{k}={v}" for k, v in (make_vars or {}).items()]
             return cmds
 
         def _execute_cmds(self, cmds, cwd, stdout=None):
