@@ -57,7 +57,7 @@ class Server:
         return {}, b""
 
     async def send_done(self, msg, payload):
-        return {"done": self.sender is None or self.sender.done()}, b""
+        return {"done": self.sender is None or (self.sender.done() and self.bench.input_idle())}, b""
 
     async def recv(self, msg, payload):
         """Wait for one reply frame, at most ``max_cycles``; a timeout is an error."""
@@ -103,6 +103,7 @@ async def serve(dut):
     sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     sock.connect(os.environ["PNLK_SIM_SOCKET"])
     bench = CoreBench(dut)
+    bench.use_feeder = bench.use_feeder and os.environ.get("PNLK_SIM_FEEDER", "1") != "0"
     await bench.reset()
     server = Server(dut, bench)
     send_msg(sock, {"ready": True, "clock_ns": CLK_NS, "requests": sorted(Server.HANDLERS)})

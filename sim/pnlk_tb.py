@@ -1,8 +1,14 @@
 """The cocotb bench around ``pnlk_core``: clock, reset, bus models and protocol-level helpers.
 
 Shared by the regression (tb_core.py) and by the simulator server of the ``rtl`` backend. Python
-sleeps while the core computes: the stream source is fed one chunk (a point) at a time, when the
-core raises TREADY, so a back-pressured source never wakes Python on every clock.
+sleeps while the core computes. On the simulation top (sim/pnlk_sim_top.v) the input stream goes
+through the feeder, the bench's model of a DMA channel: a cocotbext-axi source hands it
+FEED_WORDS words per beat, only as many beats as its buffer has room for, and the feeder presents
+them to the core's port word by word with the AXI4-Stream handshake; Python wakes once per beat,
+never while the buffer drains. Without the feeder (a bare core), or while a pause generator runs
+on the 32-bit source, the words go to the core's port from the 32-bit source, one chunk (a
+point) at a time when the core raises TREADY, so a back-pressured source never wakes Python on
+every clock either.
 """
 
 from __future__ import annotations
@@ -46,6 +52,9 @@ class CoreBench:
                                   dut.ap_rst_n, reset_active_level=False)
         self.axil = AxiLiteMaster(AxiLiteBus.from_prefix(dut, "s_axi_control"), dut.ap_clk,
                                   dut.ap_rst_n, reset_active_level=False)
+        self.feeder = Feeder(dut, quiet) if hasattr(dut, "s_feed_TDATA") else None
+        #: send frames through the feeder when there is one (False: always word by word)
+        self.use_feeder = self.feeder is not None
         self.words_sent = 0
 
     # -- basics ---------------------------------------------------------------------------
@@ -84,9 +93,26 @@ class CoreBench:
         await self.source.wait()
         self.words_sent += len(words)
 
+    def _feeding(self) -> bool:
+        """Whether the next frame goes through the feeder: there is one, it is wanted, and no
+        pause generator runs on the 32-bit source (pauses are cycles at the core's own port)."""
+        return self.use_feeder and self.source._pause_generator is None
+
+    def input_idle(self) -> bool:
+        """True once the core has taken every word handed to the input (none left queued)."""
+        return self.source.idle() and (self.feeder is None or self.feeder.empty())
+
     async def send(self, words, last: bool = True, chunk: int | None = None) -> None:
-        """Send ``words`` as one frame, TLAST on the last word if ``last``, ``chunk`` at a time."""
+        """Send ``words`` as one frame, TLAST on the last word if ``last``; word by word ``chunk``
+        at a time, or through the feeder (which takes care of the pacing itself)."""
         words = np.asarray(words, dtype=np.uint32)
+        if self.feeder is not None:
+            feeding = self._feeding()
+            await self.feeder.select(feeding)
+            if feeding:
+                await self.feeder.send(words, last)
+                self.words_sent += len(words)
+                return
         n = len(words)
         chunk = chunk or max(n, 1)
         pos = 0
@@ -116,6 +142,8 @@ class CoreBench:
         if self.source.current_frame is not None or self.source.active:
             self.source.assert_reset()
         self.tlast.value = 0
+        if self.feeder is not None:
+            self.feeder.flush()
 
     async def recv(self, timeout_cycles: int, what: str = "reply") -> np.ndarray:
         try:
@@ -166,7 +194,7 @@ class CoreBench:
         reply = await self.recv(timeout_cycles, what=f"mode {mode} reply") if reply_words else None
         sim_cycles = round((get_sim_time("ns") - t0) / CLK_NS)
         await self.wait_done()
-        if sender is not None and not sender.done():
+        if sender is not None and not (sender.done() and self.input_idle()):
             sender.cancel()
             self.flush()
         st = await self.status()
@@ -181,3 +209,67 @@ class CoreBench:
     async def extract(self, point_words, n: int, k: int, chunk: int = 3, **kw):
         return await self.operation(protocol.MODE_FEATURES, point_words, num_points=n,
                                     reply_words=k, chunk=chunk, **kw)
+
+
+class Feeder:
+    """The feeder of sim/pnlk_sim_top.v: a cocotbext-axi source on its wide port, fed as many
+    beats as the buffer has room for, then asleep until half the buffer is free again."""
+
+    def __init__(self, dut, quiet: bool = True):
+        self.dut = dut
+        self.lanes = len(dut.s_feed_TKEEP)
+        if quiet:
+            logging.getLogger(f"cocotb.{dut._name}.s_feed").setLevel(logging.WARNING)
+        self.source = AxiStreamSource(AxiStreamBus.from_prefix(dut, "s_feed"), dut.ap_clk,
+                                      dut.ap_rst_n, reset_active_level=False)
+        dut.feed_sel.value = 1
+        dut.feed_flush.value = 0
+        self.selected = True
+        self._flushing = False
+
+    def empty(self) -> bool:
+        """No word waits in the source or in the buffer (the core took them all)."""
+        return self.source.idle() and int(self.dut.feed_free.value) == 1 << (len(self.dut.feed_free) - 1)
+
+    async def select(self, on: bool) -> None:
+        """Route the feeder (True) or the 32-bit port (False) to the core, ending a flush."""
+        if self._flushing:  # the flush must have been seen by one clock edge
+            await RisingEdge(self.dut.ap_clk)
+            self.dut.feed_flush.value = 0
+            self._flushing = False
+        if on != self.selected:
+            self.dut.feed_sel.value = int(on)
+            self.selected = on
+
+    async def _room(self) -> int:
+        """Wait, in a writable phase, until half the buffer is free; returns the free words."""
+        await ReadOnly()
+        if int(self.dut.feed_half.value):
+            await FallingEdge(self.dut.ap_clk)
+        else:
+            await RisingEdge(self.dut.feed_half)
+        return int(self.dut.feed_free.value)
+
+    async def send(self, words: np.ndarray, last: bool) -> None:
+        """Queue ``words`` into the buffer, whole beats at a time; TLAST on the last if ``last``.
+
+        Returns when the last word is in the buffer (the core may not have taken it yet).
+        """
+        n, pos = len(words), 0
+        while pos < n:
+            free = await self._room()
+            take = min(n - pos, free // self.lanes * self.lanes)
+            user = [0] * take
+            if last and pos + take == n:
+                user[-1] = 1  # TUSER of the beat that holds the frame's last word
+            await self.source.send(AxiStreamFrame(words[pos:pos + take].tolist(), tuser=user))
+            await self.source.wait()
+            pos += take
+
+    def flush(self) -> None:
+        """Drop every word not yet taken (the source's queue and the buffer)."""
+        self.source.clear()
+        if self.source.current_frame is not None or self.source.active:
+            self.source.assert_reset()
+        self.dut.feed_flush.value = 1
+        self._flushing = True

@@ -1,7 +1,8 @@
 """How a core configuration (:class:`pnlk.hw.config.CoreConfig`) becomes a Verilator build.
 
 What a core *is* lives in :mod:`pnlk.hw.config`; this module only knows how to Verilate it:
-the handwritten RTL with the configuration's parameters, or an exported Verilog folder.
+the handwritten RTL with the configuration's parameters, or an exported Verilog folder, each
+under the simulation top (sim/pnlk_sim_top.v: the core and the bench's stream feeder).
 """
 
 from __future__ import annotations
@@ -17,7 +18,14 @@ from .build import Build
 #: Verilator options of every simulator build: speed over X-propagation detail.
 SIM_FLAGS = ["-O3", "--x-assign", "fast", "--x-initial", "fast"]
 
-#: Makes the top-level ports visible to cocotb (see build._verilator_runner).
+#: How the Verilated C++ is compiled: -O3 for the per-cycle code (OPT_FAST) and Verilator's
+#: runtime, VPI included (OPT_GLOBAL), instead of Verilator's -Os (docs/simulation.md has the
+#: figures of `pnlk bench sim --options`).
+SIM_MAKE_VARS = {"OPT_FAST": "-O3", "OPT_GLOBAL": "-O3"}
+
+#: The simulation top around the core (the bench's stream feeder), and the control file that
+#: makes its ports visible to cocotb (see build._verilator_runner).
+SIM_TOP = repo_root() / "sim" / "pnlk_sim_top.v"
 PUBLIC_VLT = repo_root() / "sim" / "public.vlt"
 
 
@@ -29,10 +37,10 @@ def rtl_sources() -> list[Path]:
 
 def rtl_build(config: CoreConfig, waves: bool = False) -> Build:
     """The Verilator build of the handwritten core for ``config`` (lint-clean: -Wall)."""
-    return Build(name=f"rtl-{config.name}", toplevel="pnlk_core",
-                 sources=[PUBLIC_VLT] + rtl_sources(), parameters=config.parameters(),
+    return Build(name=f"rtl-{config.name}", toplevel="pnlk_sim_top",
+                 sources=[PUBLIC_VLT, SIM_TOP] + rtl_sources(), parameters=config.parameters(),
                  includes=[repo_root() / "rtl"], waves=waves,
-                 build_args=["-Wall", *SIM_FLAGS])
+                 build_args=["-Wall", *SIM_FLAGS], make_vars=dict(SIM_MAKE_VARS))
 
 
 def exported_build(config: CoreConfig, rtl_dir, waves: bool = False) -> Build:
@@ -49,6 +57,8 @@ def exported_build(config: CoreConfig, rtl_dir, waves: bool = False) -> Build:
     if not any("module pnlk_core" in p.read_text(errors="replace") for p in sources):
         raise InputError(f"{d}: no module pnlk_core in its Verilog files")
     tag = hashlib.sha256(str(d).encode()).hexdigest()[:8]
-    return Build(name=f"export-{config.name}-{tag}", toplevel="pnlk_core",
-                 sources=[PUBLIC_VLT] + sources, includes=[d], waves=waves,
-                 build_args=["-Wno-fatal", "-Wno-lint", "-Wno-style", *SIM_FLAGS])
+    return Build(name=f"export-{config.name}-{tag}", toplevel="pnlk_sim_top",
+                 sources=[PUBLIC_VLT, SIM_TOP] + sources, includes=[d, repo_root() / "rtl"],
+                 waves=waves, build_args=["-Wno-fatal", "-Wno-lint", "-Wno-style",
+                                          "-DPNLK_SIM_EXPORTED", *SIM_FLAGS],
+                 make_vars=dict(SIM_MAKE_VARS))

@@ -3,7 +3,7 @@
     python -m pnlk.sim.launch SPEC --build-only      # build (progress on stdout), then exit
     python -m pnlk.sim.launch SPEC RUN_DIR SOCKET    # become the simulator (exec)
 
-SPEC is the core configuration as JSON (name, widths, par, bits, frac, waves). Run by
+SPEC is the core configuration as JSON (name, widths, par, bits, frac, waves, feeder). Run by
 :class:`pnlk.sim.process.SimulatorProcess`, which started this process in its own session with
 the kill-with-parent flag: both survive the ``exec``, so the simulator is stopped as any other.
 """
@@ -21,13 +21,14 @@ def main(argv: list[str]) -> int:
 
     spec = json.loads(argv[0])
     waves = bool(spec.pop("waves", False))
+    feeder = bool(spec.pop("feeder", True))
     build = rtl_build(CoreConfig(**spec), waves=waves)
     if argv[1:] == ["--build-only"]:
         build.ensure(log=lambda msg: print(msg, flush=True))
         return 0
     run_dir, sock = Path(argv[1]), argv[2]
-    build.launch("pnlk_server", run_dir, extra_env={"PNLK_SIM_SOCKET": sock},
-                 replace_process=True)
+    build.launch("pnlk_server", run_dir, replace_process=True,
+                 extra_env={"PNLK_SIM_SOCKET": sock, "PNLK_SIM_FEEDER": "1" if feeder else "0"})
     return 1  # not reached: launch() replaced this process
 
 

@@ -46,7 +46,9 @@ class SimulatorProcess:
     """One running simulator of ``config``, and the client of its requests."""
 
     def __init__(self, config: CoreConfig, waves: bool = False, startup_timeout_s: float = 120.0,
-                 log=print, build: Build | None = None):
+                 log=print, build: Build | None = None, feeder: bool = True):
+        """``feeder=False``: streams go to the core word by word from the 32-bit source instead
+        of through the simulation top's feeder (slower; ``pnlk bench sim`` compares both)."""
         self.config = config
         self._tmp = Path(tempfile.mkdtemp(prefix="pnlk-sim-"))
         self.run_dir = self._tmp
@@ -54,6 +56,7 @@ class SimulatorProcess:
         self.sock: socket.socket | None = None
         self.proc = None
         self.clock_ns = 10
+        self.sim_ns = 0            # simulated time at the last reply
         listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         path = str(self._tmp / "sim.sock")
         listener.bind(path)
@@ -61,13 +64,13 @@ class SimulatorProcess:
         try:
             if build is not None or _have_cocotb():
                 self.build = (build or rtl_build(config, waves=waves)).ensure(log=log)
-                self.proc = self.build.launch("pnlk_server", self.run_dir,
-                                              extra_env={"PNLK_SIM_SOCKET": path},
+                env = {"PNLK_SIM_SOCKET": path, "PNLK_SIM_FEEDER": "1" if feeder else "0"}
+                self.proc = self.build.launch("pnlk_server", self.run_dir, extra_env=env,
                                               log_path=self.log_path)
             else:
                 self.build = None
                 self.proc = _launch_elsewhere(config, waves, self.run_dir, path, self.log_path,
-                                              log=log)
+                                              log=log, feeder=feeder)
             self._finalizer = weakref.finalize(self, _kill, self.proc, self._tmp)
             listener.settimeout(0.5)
             deadline = time.monotonic() + startup_timeout_s
@@ -141,6 +144,7 @@ class SimulatorProcess:
         except KeyboardInterrupt:
             self.kill()  # the simulation state is unknown now
             raise
+        self.sim_ns = int(reply.get("sim_ns", self.sim_ns))
         if "error" in reply:
             cls = DeviceTimeout if reply.get("kind") == "timeout" else DeviceError
             raise cls(f"simulator: {reply['error']}")
@@ -251,12 +255,13 @@ def sim_python() -> str:
 
 
 def _launch_elsewhere(config: CoreConfig, waves: bool, run_dir: Path, sock_path: str,
-                      log_path: Path, log=print):
+                      log_path: Path, log=print, feeder: bool = True):
     """Build (progress to ``log``) and start the simulator with :func:`sim_python`."""
     exe = sim_python()
     spec = json.dumps({"name": config.name, "widths": list(config.widths), "par": list(config.par),
                        "bits": config.bits, "frac": config.frac,
-                       "description": config.description, "waves": bool(waves)})
+                       "description": config.description, "waves": bool(waves),
+                       "feeder": bool(feeder)})
     cmd = [exe, "-m", "pnlk.sim.launch", spec]
     lines: list[str] = []
     with subprocess.Popen(cmd + ["--build-only"], stdout=subprocess.PIPE,

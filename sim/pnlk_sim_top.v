@@ -1,0 +1,191 @@
+// Simulation top of the cocotb bench: pnlk_core behind a stream feeder, the bench's model of the
+// DMA channel that feeds the core. The bench hands the feeder FEED_WORDS words per beat over a
+// wide AXI4-Stream port; the feeder buffers them and presents them to the core's 32-bit input
+// with the AXI4-Stream handshake, one word per cycle while the core takes them. So the bench's
+// stream source (cocotbext-axi) wakes Python once per beat instead of once per word, and not at
+// all while the buffer drains. With feed_sel = 0 the core's input is the bench's 32-bit port
+// instead (s_axis_*), driven word by word (pause generators, framing errors).
+// Every other port is the core's own.
+`resetall
+`timescale 1ns / 1ps
+`default_nettype none
+`include "pnlk_defs.vh"
+
+module pnlk_sim_top #(
+`ifndef PNLK_SIM_EXPORTED
+    // pnlk_core's parameters, passed through (an exported core has them built in)
+    parameter W    = 32,
+    parameter F    = 15,
+    parameter L    = 5,
+    parameter [16*(`PNLK_MAX_LAYERS+1)-1:0] DIMS = {16'd0, 16'd0, 16'd0, 16'd1024, 16'd128,
+                                                    16'd64, 16'd64, 16'd64, 16'd3},
+    parameter [16*`PNLK_MAX_LAYERS-1:0] PAR = {16'd0, 16'd0, 16'd0, 16'd256, 16'd16, 16'd8,
+                                               16'd8, 16'd1},
+`endif
+    parameter FEED_WORDS = 64,               // words per beat of the feeder's input
+    parameter FEED_AW    = 15,               // the feeder buffers 2**FEED_AW words
+    parameter FEED_CW    = FEED_AW + 1       // bits of a word count 0..2**FEED_AW
+) (
+    input  wire         ap_clk,
+    input  wire         ap_rst_n,
+
+    // AXI4-Lite control (the core's)
+    input  wire [`PNLK_AXIL_ADDR_W-1:0] s_axi_control_AWADDR,
+    input  wire         s_axi_control_AWVALID,
+    output wire         s_axi_control_AWREADY,
+    input  wire [31:0]  s_axi_control_WDATA,
+    input  wire [3:0]   s_axi_control_WSTRB,
+    input  wire         s_axi_control_WVALID,
+    output wire         s_axi_control_WREADY,
+    output wire [1:0]   s_axi_control_BRESP,
+    output wire         s_axi_control_BVALID,
+    input  wire         s_axi_control_BREADY,
+    input  wire [`PNLK_AXIL_ADDR_W-1:0] s_axi_control_ARADDR,
+    input  wire         s_axi_control_ARVALID,
+    output wire         s_axi_control_ARREADY,
+    output wire [31:0]  s_axi_control_RDATA,
+    output wire [1:0]   s_axi_control_RRESP,
+    output wire         s_axi_control_RVALID,
+    input  wire         s_axi_control_RREADY,
+
+    // AXI4-Stream input, word by word: the core's own input while feed_sel = 0
+    input  wire [31:0]  s_axis_TDATA,
+    input  wire [3:0]   s_axis_TKEEP,
+    input  wire [3:0]   s_axis_TSTRB,
+    input  wire         s_axis_TVALID,
+    output wire         s_axis_TREADY,
+    input  wire         s_axis_TLAST,
+
+    // feeder: FEED_WORDS words per beat, lane 0 first; TKEEP marks the lanes that carry a word
+    // (lanes 0..n-1); TUSER on a beat puts TLAST on its last word. TREADY while a beat fits.
+    input  wire                    feed_sel,     // 1: the core's input comes from the feeder
+    input  wire                    feed_flush,   // drop every buffered word (held for a cycle)
+    input  wire [32*FEED_WORDS-1:0] s_feed_TDATA,
+    input  wire [FEED_WORDS-1:0]   s_feed_TKEEP,
+    input  wire                    s_feed_TVALID,
+    output wire                    s_feed_TREADY,
+    input  wire                    s_feed_TUSER,
+    output wire [FEED_CW-1:0]      feed_free,    // words the buffer has room for
+    output wire                    feed_half,    // at least half of the buffer is free
+
+    // AXI4-Stream output (the core's)
+    output wire [31:0]  m_axis_TDATA,
+    output wire [3:0]   m_axis_TKEEP,
+    output wire [3:0]   m_axis_TSTRB,
+    output wire         m_axis_TVALID,
+    input  wire         m_axis_TREADY,
+    output wire         m_axis_TLAST,
+
+    output wire         interrupt
+);
+
+localparam integer DEPTH = 1 << FEED_AW;
+
+initial begin
+    if (FEED_WORDS < 1 || FEED_WORDS > DEPTH / 2) begin
+        $error("pnlk_sim_top: FEED_WORDS=%0d must be 1..2**FEED_AW/2", FEED_WORDS);
+        $finish;
+    end
+end
+
+// ------------------------------------------------------------------------------------------
+// the feeder's buffer: a FIFO of {TLAST, word}, written a beat at a time, read a word at a time
+
+reg  [32:0]        mem [0:DEPTH-1];
+reg  [FEED_CW-1:0] wr_ptr_reg, rd_ptr_reg;
+
+wire [FEED_CW-1:0] used = wr_ptr_reg - rd_ptr_reg;
+wire [FEED_CW-1:0] free_words = DEPTH[FEED_CW-1:0] - used;
+wire               feed_valid = used != 0 && !feed_flush;
+wire [32:0]        feed_head = mem[rd_ptr_reg[FEED_AW-1:0]];
+
+wire core_tready;
+wire feed_push = s_feed_TVALID && s_feed_TREADY;
+wire feed_pop  = feed_sel && feed_valid && core_tready;
+
+assign s_feed_TREADY = free_words >= FEED_WORDS[FEED_CW-1:0] && !feed_flush;
+assign feed_free = free_words;
+assign feed_half = free_words >= DEPTH[FEED_CW-1:0] / 2;
+
+// lanes 0..n-1 carry words; count them and find the last one
+reg [FEED_CW-1:0] beat_words;
+integer li;
+always @* begin
+    beat_words = 0;
+    for (li = 0; li < FEED_WORDS; li = li + 1) begin
+        if (s_feed_TKEEP[li]) beat_words = li[FEED_CW-1:0] + 1'b1;
+    end
+end
+
+integer wi;
+always @(posedge ap_clk) begin
+    if (feed_push) begin
+        for (wi = 0; wi < FEED_WORDS; wi = wi + 1) begin
+            if (s_feed_TKEEP[wi]) begin
+                mem[wr_ptr_reg[FEED_AW-1:0] + wi[FEED_AW-1:0]] <=
+                    {s_feed_TUSER && wi[FEED_CW-1:0] + 1'b1 == beat_words,
+                     s_feed_TDATA[32*wi +: 32]};
+            end
+        end
+    end
+end
+
+always @(posedge ap_clk) begin
+    if (!ap_rst_n) begin
+        wr_ptr_reg <= 0;
+        rd_ptr_reg <= 0;
+    end else if (feed_flush) begin
+        rd_ptr_reg <= wr_ptr_reg;
+    end else begin
+        if (feed_push) wr_ptr_reg <= wr_ptr_reg + beat_words;
+        if (feed_pop) rd_ptr_reg <= rd_ptr_reg + 1'b1;
+    end
+end
+
+// ------------------------------------------------------------------------------------------
+// the core, its input from the feeder or from the word-by-word port
+
+assign s_axis_TREADY = !feed_sel && core_tready;
+
+pnlk_core
+`ifndef PNLK_SIM_EXPORTED
+    #(.W(W), .F(F), .L(L), .DIMS(DIMS), .PAR(PAR))
+`endif
+u_core (
+    .ap_clk(ap_clk),
+    .ap_rst_n(ap_rst_n),
+    .s_axi_control_AWADDR(s_axi_control_AWADDR),
+    .s_axi_control_AWVALID(s_axi_control_AWVALID),
+    .s_axi_control_AWREADY(s_axi_control_AWREADY),
+    .s_axi_control_WDATA(s_axi_control_WDATA),
+    .s_axi_control_WSTRB(s_axi_control_WSTRB),
+    .s_axi_control_WVALID(s_axi_control_WVALID),
+    .s_axi_control_WREADY(s_axi_control_WREADY),
+    .s_axi_control_BRESP(s_axi_control_BRESP),
+    .s_axi_control_BVALID(s_axi_control_BVALID),
+    .s_axi_control_BREADY(s_axi_control_BREADY),
+    .s_axi_control_ARADDR(s_axi_control_ARADDR),
+    .s_axi_control_ARVALID(s_axi_control_ARVALID),
+    .s_axi_control_ARREADY(s_axi_control_ARREADY),
+    .s_axi_control_RDATA(s_axi_control_RDATA),
+    .s_axi_control_RRESP(s_axi_control_RRESP),
+    .s_axi_control_RVALID(s_axi_control_RVALID),
+    .s_axi_control_RREADY(s_axi_control_RREADY),
+    .s_axis_TDATA(feed_sel ? feed_head[31:0] : s_axis_TDATA),
+    .s_axis_TKEEP(feed_sel ? 4'hF : s_axis_TKEEP),
+    .s_axis_TSTRB(feed_sel ? 4'hF : s_axis_TSTRB),
+    .s_axis_TVALID(feed_sel ? feed_valid : s_axis_TVALID),
+    .s_axis_TREADY(core_tready),
+    .s_axis_TLAST(feed_sel ? feed_head[32] : s_axis_TLAST),
+    .m_axis_TDATA(m_axis_TDATA),
+    .m_axis_TKEEP(m_axis_TKEEP),
+    .m_axis_TSTRB(m_axis_TSTRB),
+    .m_axis_TVALID(m_axis_TVALID),
+    .m_axis_TREADY(m_axis_TREADY),
+    .m_axis_TLAST(m_axis_TLAST),
+    .interrupt(interrupt)
+);
+
+endmodule
+
+`resetall
