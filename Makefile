@@ -15,7 +15,7 @@ BOARD_PY    := $(BOARD_VENV)/bin/python
 BOARD_STAMP := $(BOARD_VENV)/.installed
 PYTEST_ARGS ?=
 
-.PHONY: help venv venv-board demo test test-quick sim synth synth-table plan lint regmap bench train eval clean
+.PHONY: help venv venv-board demo test test-quick sim synth synth-table plan lint regmap bench bench-sim train eval clean
 CONFIG   ?= paper-w32
 
 help:
@@ -30,6 +30,7 @@ help:
 	@echo "make lint        verilator --lint-only -Wall on the RTL"
 	@echo "make regmap      regenerate rtl/hls/docs files from pysw/pnlk/hw/regmap.json"
 	@echo "make bench       print the benchmarks (registration time and extractor calls vs N)"
+	@echo "make bench-sim   co-simulation speed vs raw Verilator (CONFIG=..., BENCH_SIM_ARGS=...)"
 	@echo "make train       train the default model on the CPU (~45 min) into pysw/pnlk/data/"
 	@echo "make eval        reproduce the paper's figures into docs/figures (~45 min)"
 
@@ -108,6 +109,14 @@ regmap: $(STAMP)
 # (float, fixed W=32) and ICP (brute force, kd-tree) for N = 128..4096.
 bench: $(STAMP)
 	$(PNLK) bench registration
+
+# Co-simulation against the raw C++ harness (sim/raw/pnlk_raw.cpp): simulated cycles/s of the
+# weight upload and an N = 1024 extraction, raw, co-sim and co-sim word by word, in interleaved
+# pairs, with their ratios (docs/simulation.md). BENCH_SIM_ARGS=--options compares Verilator
+# options on the raw harness instead.
+BENCH_SIM_ARGS ?=
+bench-sim: $(STAMP)
+	$(PNLK) bench sim --config $(CONFIG) $(BENCH_SIM_ARGS)
 
 # The packaged default model (docs/training.md): both stages on the CPU, about 45 minutes on
 # 2 cores; checkpoints in build/train (continue an interrupted run with TRAIN_ARGS=--resume).
