@@ -73,6 +73,12 @@ def _common(p: argparse.ArgumentParser, default_samples: int | None = None) -> N
     p.add_argument("--seed", type=int, default=0, help="seed of the resampling and the perturbations")
     p.add_argument("--out-dir", default="build/eval", metavar="DIR",
                    help="where the CSV, PNG and JSON go (default build/eval)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="run the pairs as tasks on a local Dask cluster of N worker processes "
+                        "(each with its own simulator for rtl); the CSV is the serial one")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the pairs on an existing Dask cluster, e.g. tcp://host:8786 "
+                        "(`dask scheduler`, `dask worker ADDRESS`; see docs/results.md)")
 
 
 def _model(arg: str | None):
@@ -123,6 +129,36 @@ def _describe(args, model, half, samples, angles) -> str:
             f"seed {args.seed}")
 
 
+def _run_pairs(args, methods, weights, pairs, subsets=None, short=None):
+    """The rows of every pair (serially, or as Dask tasks with --workers/--scheduler) and, per
+    fixed-point method, its saturation counts and extractions."""
+    from ..errors import InputError
+    from ..eval import Runner, run_all
+
+    log = lambda s: print(s, flush=True)  # noqa: E731
+    runner = Runner(methods, weights, max_iter=args.max_iter, xtol=args.xtol)
+    if args.workers is not None or args.scheduler:
+        from ..eval.distributed import client_for, run_all_distributed
+
+        if args.workers is not None and args.scheduler:
+            raise InputError("give either --workers (a local cluster) or --scheduler, not both")
+        client, cluster = client_for(args.workers, args.scheduler, log)
+        try:
+            return run_all_distributed(pairs, runner, client, args.split, subsets, log=log,
+                                       short=short)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    with runner:
+        runner.open(log=log)
+        rows = run_all(pairs, runner, args.split, subsets, log=log, short=short)
+        counts = {m.name: {"stats": runner.backends[m.name].total_stats,
+                           "calls": runner.backends[m.name].calls}
+                  for m in methods if hasattr(runner.backends.get(m.name), "total_stats")}
+    return rows, counts
+
+
 def _shapes(samples) -> str:
     return f"{len(samples)} shape{'' if len(samples) == 1 else 's'}"
 
@@ -170,7 +206,7 @@ def _replot_accuracy(args) -> int:
 
 def run_accuracy(args) -> int:
     from ..errors import InputError
-    from ..eval import Runner, compare_transforms, parse_angles, parse_methods, run_all, summarize, write_csv
+    from ..eval import compare_transforms, parse_angles, parse_methods, summarize, write_csv
     from ..eval.plots import plot_errors_vs_angle
 
     if args.replot:
@@ -198,9 +234,7 @@ def run_accuracy(args) -> int:
     print(f"methods: {', '.join(m.key for m in methods)}"
           + (f" (rtl on {min(args.rtl_pairs, len(samples))} sample(s) x {len(rtl_angles)} angle(s))"
              if args.rtl else ""), flush=True)
-    with Runner(methods, weights, max_iter=args.max_iter, xtol=args.xtol) as runner:
-        runner.open(log=lambda s: print(s, flush=True))
-        rows = run_all(pairs, runner, args.split, subsets, log=lambda s: print(s, flush=True))
+    rows, _ = _run_pairs(args, methods, weights, pairs, subsets)
     out = Path(args.out_dir)
     stem = f"accuracy_{args.split}"
     csv_path = write_csv(rows, out / f"{stem}.csv")
@@ -243,8 +277,9 @@ def run_accuracy(args) -> int:
 
 def run_quant(args) -> int:
     from ..errors import InputError
-    from ..eval import Runner, parse_method, run_all, summarize, write_csv
+    from ..eval import parse_method, summarize, write_csv
     from ..eval.plots import plot_errors_vs_bits
+    from ..quant import FixedPoint
 
     try:
         bits = sorted({int(b) for b in args.bits.split(",") if b.strip()})
@@ -259,22 +294,19 @@ def run_quant(args) -> int:
     print(_describe(args, model, half, samples, angles))
     print(f"word widths: {', '.join(map(str, bits))} (F = W/2 - 1)", flush=True)
     short = {m.name: (f"W{m.bits}" if m.bits else m.key) for m in methods}
-    with Runner(methods, weights, max_iter=args.max_iter, xtol=args.xtol) as runner:
-        runner.open()
-        rows = run_all(pairs, runner, args.split, log=lambda s: print(s, flush=True), short=short)
-        sat_rows = []
-        for m in methods:
-            if m.bits is None:
-                continue
-            be = runner.backends[m.name]
-            st = be.total_stats
-            sat_rows.append({"bits": m.bits, "frac": be.fmt.frac, "extractions": be.calls,
-                             "inputs_saturated": st.inputs, "input_values": st.input_count,
-                             "weights_saturated": sum(st.weights), "biases_saturated": sum(st.biases),
-                             "outputs_high": sum(st.outputs_high), "outputs_low": sum(st.outputs_low),
-                             "outputs": sum(st.outputs),
-                             "per_layer_high": "/".join(map(str, st.outputs_high)),
-                             "per_layer_low": "/".join(map(str, st.outputs_low))})
+    rows, counts = _run_pairs(args, methods, weights, pairs, short=short)
+    sat_rows = []
+    for m in methods:
+        if m.bits is None:
+            continue
+        st, calls = counts[m.name]["stats"], counts[m.name]["calls"]
+        sat_rows.append({"bits": m.bits, "frac": FixedPoint(m.bits).frac, "extractions": calls,
+                         "inputs_saturated": st.inputs, "input_values": st.input_count,
+                         "weights_saturated": sum(st.weights), "biases_saturated": sum(st.biases),
+                         "outputs_high": sum(st.outputs_high), "outputs_low": sum(st.outputs_low),
+                         "outputs": sum(st.outputs),
+                         "per_layer_high": "/".join(map(str, st.outputs_high)),
+                         "per_layer_low": "/".join(map(str, st.outputs_low))})
     out = Path(args.out_dir)
     stem = f"quant_{args.split}"
     csv_path = write_csv(rows, out / f"{stem}.csv")

@@ -112,29 +112,52 @@ def run_all(pairs: list[EvalPair], runner: Runner, split: str = "",
             subsets: dict[str, Callable[[EvalPair], bool]] | None = None,
             log: Callable[[str], None] = print, short: dict[str, str] | None = None) -> list[dict]:
     """Every pair with every method (or the pairs ``subsets[method.name]`` accepts), with a
-    progress line per pair and an estimate of the time left."""
+    progress line per pair and an estimate of the time left. pnlk.eval.distributed runs the
+    same on a Dask cluster."""
     subsets = subsets or {}
     todo = [(p, [m for m in runner.methods if subsets.get(m.name, lambda _: True)(p)]) for p in pairs]
-    left = {m.name: sum(m in ms for _, ms in todo) for m in runner.methods}
-    spent = {m.name: [0.0, 0] for m in runner.methods}       # seconds, runs
+    progress = Progress(todo, runner.methods, log, short)
     rows: list[dict] = []
-    t0 = time.perf_counter()
-    for i, (pair, methods) in enumerate(todo, start=1):
-        cells = []
+    for pair, methods in todo:
+        done = []
         for m in methods:
             t = time.perf_counter()
             row = runner.run(pair, m, split)
-            spent[m.name][0] += time.perf_counter() - t
-            spent[m.name][1] += 1
-            left[m.name] -= 1
-            rows.append(row)
-            cells.append(f"{(short or {}).get(m.name, m.key)} {row['rot_err_deg']:.3g}")
-        # the time left, from each method's own mean time (the rtl backend is ~100x slower)
-        eta = sum(left[k] * s_ / n for k, (s_, n) in spent.items() if n)
-        el = time.perf_counter() - t0
-        log(f"[{i:{len(str(len(todo)))}d}/{len(todo)}] {pair.sample.name:<16} theta {pair.angle:5.1f}: "
-            f"rot err [deg] {' | '.join(cells)}  (elapsed {_fmt(el)}, ETA {_fmt(eta)})")
+            row["_wall_s"] = time.perf_counter() - t
+            done.append(row)
+        rows += done
+        progress.pair_done(pair, done)
     return rows
+
+
+class Progress:
+    """The progress line of each finished pair: its rotation errors, the elapsed time and an
+    estimate of the time left from each method's own mean time (the rtl backend is ~100x
+    slower), divided by ``parallel()`` (the workers that share the work)."""
+
+    def __init__(self, todo, methods, log, short=None, parallel: Callable[[], int] = lambda: 1):
+        self.total = len(todo)
+        self.left = {m.name: sum(m in ms for _, ms in todo) for m in methods}
+        self.spent = {m.name: [0.0, 0] for m in methods}       # seconds, runs
+        self.keys = {m.name: (short or {}).get(m.name, m.key) for m in methods}
+        self.log, self.parallel = log, parallel
+        self.done = 0
+        self.t0 = time.perf_counter()
+
+    def pair_done(self, pair: EvalPair, rows: list[dict]) -> None:
+        self.done += 1
+        cells = []
+        for row in rows:
+            name = row["method"]
+            self.spent[name][0] += row.get("_wall_s", row["time_s"])
+            self.spent[name][1] += 1
+            self.left[name] -= 1
+            cells.append(f"{self.keys[name]} {row['rot_err_deg']:.3g}")
+        eta = sum(self.left[k] * s_ / n for k, (s_, n) in self.spent.items() if n) / self.parallel()
+        el = time.perf_counter() - self.t0
+        self.log(f"[{self.done:{len(str(self.total))}d}/{self.total}] {pair.sample.name:<16} "
+                 f"theta {pair.angle:5.1f}: rot err [deg] {' | '.join(cells)}  "
+                 f"(elapsed {_fmt(el)}, ETA {_fmt(eta)})")
 
 
 def _fmt(s: float) -> str:
