@@ -22,7 +22,7 @@ module pnlk_sim_top #(
     parameter [16*`PNLK_MAX_LAYERS-1:0] PAR = {16'd0, 16'd0, 16'd0, 16'd256, 16'd16, 16'd8,
                                                16'd8, 16'd1},
 `endif
-    parameter FEED_WORDS = 64,               // words per beat of the feeder's input
+    parameter FEED_WORDS = 256,              // words per beat of the feeder's input
     parameter FEED_AW    = 15,               // the feeder buffers 2**FEED_AW words
     parameter FEED_CW    = FEED_AW + 1       // bits of a word count 0..2**FEED_AW
 ) (
@@ -107,29 +107,20 @@ assign s_feed_TREADY = free_words >= FEED_WORDS[FEED_CW-1:0] && !feed_flush;
 assign feed_free = free_words;
 assign feed_half = free_words >= DEPTH[FEED_CW-1:0] / 2;
 
-// lanes 0..n-1 carry words; count them and find the last one
-reg [FEED_CW-1:0] beat_words;
-integer li;
-always @* begin
-    beat_words = 0;
-    for (li = 0; li < FEED_WORDS; li = li + 1) begin
-        if (s_feed_TKEEP[li]) beat_words = li[FEED_CW-1:0] + 1'b1;
-    end
-end
-
-integer wi;
-always @(posedge ap_clk) begin
-    if (feed_push) begin
-        for (wi = 0; wi < FEED_WORDS; wi = wi + 1) begin
-            if (s_feed_TKEEP[wi]) begin
-                mem[wr_ptr_reg[FEED_AW-1:0] + wi[FEED_AW-1:0]] <=
-                    {s_feed_TUSER && wi[FEED_CW-1:0] + 1'b1 == beat_words,
-                     s_feed_TDATA[32*wi +: 32]};
-            end
+// Lanes 0..n-1 of a beat carry words. Whatever looks at the lanes runs in the clocked block,
+// under feed_push: Verilator evaluates the combinational logic of top-level inputs on every
+// evaluation (twice a cycle), where a loop over the lanes would cost every cycle.
+function [FEED_CW-1:0] kept_words(input [FEED_WORDS-1:0] keep);
+    integer k;
+    begin
+        kept_words = 0;
+        for (k = 0; k < FEED_WORDS; k = k + 1) begin
+            if (keep[k]) kept_words = k[FEED_CW-1:0] + 1'b1;
         end
     end
-end
+endfunction
 
+integer wi;
 always @(posedge ap_clk) begin
     if (!ap_rst_n) begin
         wr_ptr_reg <= 0;
@@ -137,7 +128,17 @@ always @(posedge ap_clk) begin
     end else if (feed_flush) begin
         rd_ptr_reg <= wr_ptr_reg;
     end else begin
-        if (feed_push) wr_ptr_reg <= wr_ptr_reg + beat_words;
+        if (feed_push) begin
+            for (wi = 0; wi < FEED_WORDS; wi = wi + 1) begin
+                if (s_feed_TKEEP[wi]) begin
+                    mem[wr_ptr_reg[FEED_AW-1:0] + wi[FEED_AW-1:0]] <=
+                        {s_feed_TUSER && (wi == FEED_WORDS - 1
+                                          || !s_feed_TKEEP[(wi + 1) % FEED_WORDS]),
+                         s_feed_TDATA[32*wi +: 32]};
+                end
+            end
+            wr_ptr_reg <= wr_ptr_reg + kept_words(s_feed_TKEEP);
+        end
         if (feed_pop) rd_ptr_reg <= rd_ptr_reg + 1'b1;
     end
 end

@@ -96,7 +96,8 @@ class CoreBench:
     def _feeding(self) -> bool:
         """Whether the next frame goes through the feeder: there is one, it is wanted, and no
         pause generator runs on the 32-bit source (pauses are cycles at the core's own port)."""
-        return self.use_feeder and self.source._pause_generator is None
+        return (self.use_feeder and self.source._pause_generator is None
+                and getattr(self, "idle", None) is None)
 
     def input_idle(self) -> bool:
         """True once the core has taken every word handed to the input (none left queued)."""

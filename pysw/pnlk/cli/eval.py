@@ -32,10 +32,13 @@ def add_parser(sub) -> None:
     a.add_argument("--rtl", action="store_true",
                    help="also run PointNetLK on the rtl backend (W=32, Verilator), on the subset "
                         "--rtl-pairs x --rtl-angles; fails with a message if it cannot start")
-    a.add_argument("--rtl-pairs", type=int, default=2, metavar="K",
-                   help="rtl: the first K samples (default 2)")
+    a.add_argument("--rtl-pairs", default="2", metavar="K",
+                   help="rtl: the first K samples, or 'all' (default 2)")
     a.add_argument("--rtl-angles", default="10,30,50",
-                   help="rtl: these angles, a subset of --angles (default 10,30,50)")
+                   help="rtl: these angles, a subset of --angles, or 'all' (default 10,30,50)")
+    a.add_argument("--resume", action="store_true",
+                   help="go on with an interrupted run: pairs recorded in --out-dir's "
+                        "accuracy_<split>.journal.jsonl are not run again")
     a.add_argument("--replot", action="store_true",
                    help="only redraw the PNG from the CSV and JSON already in --out-dir")
     a.set_defaults(func=run_accuracy)
@@ -129,7 +132,7 @@ def _describe(args, model, half, samples, angles) -> str:
             f"seed {args.seed}")
 
 
-def _run_pairs(args, methods, weights, pairs, subsets=None, short=None):
+def _run_pairs(args, methods, weights, pairs, subsets=None, short=None, journal=None):
     """The rows of every pair (serially, or as Dask tasks with --workers/--scheduler) and, per
     fixed-point method, its saturation counts and extractions."""
     from ..errors import InputError
@@ -145,14 +148,14 @@ def _run_pairs(args, methods, weights, pairs, subsets=None, short=None):
         client, cluster = client_for(args.workers, args.scheduler, log)
         try:
             return run_all_distributed(pairs, runner, client, args.split, subsets, log=log,
-                                       short=short)
+                                       short=short, journal=journal)
         finally:
             client.close()
             if cluster is not None:
                 cluster.close()
     with runner:
         runner.open(log=log)
-        rows = run_all(pairs, runner, args.split, subsets, log=log, short=short)
+        rows = run_all(pairs, runner, args.split, subsets, log=log, short=short, journal=journal)
         counts = {m.name: {"stats": runner.backends[m.name].total_stats,
                            "calls": runner.backends[m.name].calls}
                   for m in methods if hasattr(runner.backends.get(m.name), "total_stats")}
@@ -207,6 +210,7 @@ def _replot_accuracy(args) -> int:
 def run_accuracy(args) -> int:
     from ..errors import InputError
     from ..eval import compare_transforms, parse_angles, parse_methods, summarize, write_csv
+    from ..eval.runner import Journal
     from ..eval.plots import plot_errors_vs_angle
 
     if args.replot:
@@ -214,11 +218,19 @@ def run_accuracy(args) -> int:
     methods = parse_methods(args.methods)
     if any(m.backend == "rtl" for m in methods):
         raise InputError("give the rtl backend with --rtl (it runs on a subset: --rtl-pairs, --rtl-angles)")
-    rtl_angles = parse_angles(args.rtl_angles) if args.rtl else []
-    if args.rtl and args.rtl_pairs < 1:
-        raise InputError(f"--rtl-pairs must be at least 1, got {args.rtl_pairs}")
+    rtl_pairs = None  # all
+    if args.rtl and args.rtl_pairs != "all":
+        try:
+            rtl_pairs = int(args.rtl_pairs)
+        except ValueError:
+            raise InputError(f"--rtl-pairs: a number or 'all', got {args.rtl_pairs!r}") from None
+        if rtl_pairs < 1:
+            raise InputError(f"--rtl-pairs must be at least 1, got {args.rtl_pairs}")
+    rtl_angles = parse_angles(args.rtl_angles) if args.rtl and args.rtl_angles != "all" else []
     weights, model, half, angles, samples, pairs = _setup(args)
     if args.rtl:
+        rtl_pairs = len(samples) if rtl_pairs is None else rtl_pairs
+        rtl_angles = rtl_angles or list(angles)
         missing = [a for a in rtl_angles if a not in angles]
         if missing:
             raise InputError(f"--rtl-angles {missing} are not among --angles")
@@ -228,15 +240,18 @@ def run_accuracy(args) -> int:
 
         rtl = parse_method("rtl32")
         methods.append(rtl)
-        keep = {s.name for s in samples[:args.rtl_pairs]}
+        keep = {s.name for s in samples[:rtl_pairs]}
         subsets[rtl.name] = lambda p: p.sample.name in keep and p.angle in rtl_angles
     print(_describe(args, model, half, samples, angles))
     print(f"methods: {', '.join(m.key for m in methods)}"
-          + (f" (rtl on {min(args.rtl_pairs, len(samples))} sample(s) x {len(rtl_angles)} angle(s))"
+          + (f" (rtl on {min(rtl_pairs, len(samples))} sample(s) x {len(rtl_angles)} angle(s))"
              if args.rtl else ""), flush=True)
-    rows, _ = _run_pairs(args, methods, weights, pairs, subsets)
     out = Path(args.out_dir)
     stem = f"accuracy_{args.split}"
+    journal = Journal(out / f"{stem}.journal.jsonl", resume=args.resume)
+    if len(journal):
+        print(f"resuming: {len(journal)} pair(s) recorded in {journal.path}", flush=True)
+    rows, _ = _run_pairs(args, methods, weights, pairs, subsets, journal=journal)
     csv_path = write_csv(rows, out / f"{stem}.csv")
     summary = summarize(rows)
     print()
@@ -271,6 +286,7 @@ def run_accuracy(args) -> int:
          "angles": angles, "max_iter": args.max_iter, "xtol": args.xtol, "seed": args.seed,
          "num_points": args.num_points, "summary": _json_summary(summary), "comparisons": extra},
         indent=1))
+    journal.remove()
     print(f"wrote {csv_path}, {png} and {out / (stem + '.json')}")
     return 0
 

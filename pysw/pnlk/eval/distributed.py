@@ -20,7 +20,7 @@ from typing import Callable
 
 from ..errors import InputError, PnlkError
 from .pairs import EvalPair
-from .runner import Progress, Runner
+from .runner import Journal, Progress, Runner, plan
 
 #: Opened runners of this worker process, by run token (see :func:`_run_pair`).
 _RUNNERS: dict[str, Runner] = {}
@@ -107,19 +107,19 @@ def client_for(workers: int | None, scheduler: str | None, log: Callable[[str], 
 
 def run_all_distributed(pairs: list[EvalPair], runner: Runner, client, split: str = "",
                         subsets: dict | None = None, log: Callable[[str], None] = print,
-                        short: dict[str, str] | None = None) -> tuple[list[dict], dict]:
+                        short: dict[str, str] | None = None,
+                        journal: Journal | None = None) -> tuple[list[dict], dict]:
     """:func:`pnlk.eval.runner.run_all` with one task per pair on ``client``'s workers.
 
     Returns the rows in the serial order and, per fixed-point method, ``{"stats": ...,
-    "calls": ...}`` summed over all pairs (what the serial run's backends count).
+    "calls": ...}`` summed over the pairs run here (what the serial run's backends count; pairs
+    taken from the ``journal`` count none).
     """
     from distributed import as_completed
 
     from ..quant import SaturationStats
 
-    subsets = subsets or {}
-    todo = [(p, [m for m in runner.methods if subsets.get(m.name, lambda _: True)(p)])
-            for p in pairs]
+    todo = plan(pairs, runner.methods, subsets)
     _prebuild(runner, log)
     spec = Runner(runner.methods, runner.weights, max_iter=runner.max_iter, xtol=runner.xtol)
     token = uuid.uuid4().hex
@@ -127,14 +127,16 @@ def run_all_distributed(pairs: list[EvalPair], runner: Runner, client, split: st
     progress = Progress(todo, runner.methods, log, short,
                         parallel=lambda: max(1, len(client.scheduler_info()["workers"])))
     futures = {}
+    results: dict[int, dict] = {}
     for i, (pair, methods) in enumerate(todo):
-        if not methods:
-            progress.pair_done(pair, [])
+        known = journal.rows(pair, methods) if journal is not None else None
+        if known is not None or not methods:
+            results[i] = {"rows": known or [], "counts": {}}
+            progress.pair_done(pair, results[i]["rows"])
             continue
         f = client.submit(_run_pair, token, spec_f, pair, [m.name for m in methods], split,
                           key=f"pnlk-pair-{i}-{token[:8]}", pure=False)
         futures[f] = i
-    results: dict[int, dict] = {}
     try:
         for f in as_completed(futures):
             i = futures[f]
@@ -143,6 +145,8 @@ def run_all_distributed(pairs: list[EvalPair], runner: Runner, client, split: st
             except Exception as e:
                 raise PnlkError(f"pair {i} ({todo[i][0].sample.name}, theta {todo[i][0].angle:g}) "
                                 f"failed on the cluster: {type(e).__name__}: {e}") from None
+            if journal is not None:
+                journal.record(todo[i][0], results[i]["rows"])
             progress.pair_done(todo[i][0], results[i]["rows"])
     finally:
         for f in futures:

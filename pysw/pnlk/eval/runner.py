@@ -6,6 +6,7 @@ reused for every pair.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import os
@@ -21,7 +22,7 @@ from ..registration import DEFAULT_MAX_ITER
 from ..registration.methods import Method, method_from_name, parse_method, parse_methods
 from .pairs import EvalPair
 
-__all__ = ["COLUMNS", "Method", "Runner", "compare_transforms", "method_from_name", "parse_method",
+__all__ = ["COLUMNS", "Journal", "Method", "Runner", "compare_transforms", "method_from_name", "parse_method",
            "parse_methods", "read_csv", "run_all", "summarize", "write_csv"]
 
 #: CSV columns, in order (angle_deg is the perturbation angle theta in degrees; trans_err is
@@ -110,24 +111,84 @@ class Runner:
 
 def run_all(pairs: list[EvalPair], runner: Runner, split: str = "",
             subsets: dict[str, Callable[[EvalPair], bool]] | None = None,
-            log: Callable[[str], None] = print, short: dict[str, str] | None = None) -> list[dict]:
+            log: Callable[[str], None] = print, short: dict[str, str] | None = None,
+            journal: "Journal | None" = None) -> list[dict]:
     """Every pair with every method (or the pairs ``subsets[method.name]`` accepts), with a
-    progress line per pair and an estimate of the time left. pnlk.eval.distributed runs the
-    same on a Dask cluster."""
-    subsets = subsets or {}
-    todo = [(p, [m for m in runner.methods if subsets.get(m.name, lambda _: True)(p)]) for p in pairs]
+    progress line per pair and an estimate of the time left. With a ``journal``, each finished
+    pair is recorded there and pairs it already holds are not run again. pnlk.eval.distributed
+    runs the same on a Dask cluster."""
+    todo = plan(pairs, runner.methods, subsets)
     progress = Progress(todo, runner.methods, log, short)
-    rows: list[dict] = []
+    out: list[list[dict]] = []
     for pair, methods in todo:
-        done = []
-        for m in methods:
-            t = time.perf_counter()
-            row = runner.run(pair, m, split)
-            row["_wall_s"] = time.perf_counter() - t
-            done.append(row)
-        rows += done
+        done = journal.rows(pair, methods) if journal is not None else None
+        if done is None:
+            done = []
+            for m in methods:
+                t = time.perf_counter()
+                row = runner.run(pair, m, split)
+                row["_wall_s"] = time.perf_counter() - t
+                done.append(row)
+            if journal is not None:
+                journal.record(pair, done)
+        out.append(done)
         progress.pair_done(pair, done)
-    return rows
+    return [r for rows in out for r in rows]
+
+
+def plan(pairs: list[EvalPair], methods: list[Method],
+         subsets: dict[str, Callable[[EvalPair], bool]] | None = None):
+    """[(pair, the methods that run on it)], in the order of the rows."""
+    subsets = subsets or {}
+    return [(p, [m for m in methods if subsets.get(m.name, lambda _: True)(p)]) for p in pairs]
+
+
+class Journal:
+    """The finished pairs of a long run, one JSON line each (rows and transforms), so that an
+    interrupted run picks up where it stopped (``pnlk eval ... --resume``)."""
+
+    def __init__(self, path: str | os.PathLike, resume: bool = False):
+        import json
+
+        self.path = Path(path)
+        self._done: dict[tuple[str, float], list[dict]] = {}
+        if resume and self.path.is_file():
+            for line in self.path.read_text().splitlines():
+                try:
+                    entry = json.loads(line)
+                except ValueError:  # a line cut short when the run was stopped
+                    continue
+                rows = [{**r, "_transform": np.array(r["_transform"])} for r in entry["rows"]]
+                self._done[(entry["sample"], float(entry["angle_deg"]))] = rows
+        elif self.path.is_file():
+            self.path.unlink()
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+
+    def __len__(self) -> int:
+        return len(self._done)
+
+    def rows(self, pair: EvalPair, methods: list[Method]) -> list[dict] | None:
+        """The recorded rows of ``pair`` if it ran with exactly ``methods``, else None."""
+        rows = self._done.get((pair.sample.name, float(pair.angle)))
+        if rows is None or [r["method"] for r in rows] != [m.name for m in methods]:
+            return None
+        return rows
+
+    def record(self, pair: EvalPair, rows: list[dict]) -> None:
+        import json
+
+        entry = {"sample": pair.sample.name, "angle_deg": float(pair.angle),
+                 "rows": [{**r, "_transform": np.asarray(r["_transform"]).tolist()}
+                          for r in rows]}
+        with open(self.path, "a") as f:
+            f.write(json.dumps(entry) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        self._done[(pair.sample.name, float(pair.angle))] = rows
+
+    def remove(self) -> None:
+        with contextlib.suppress(FileNotFoundError):
+            self.path.unlink()
 
 
 class Progress:
