@@ -127,3 +127,48 @@ def _gone(pid: int, timeout_s: float = 10.0) -> bool:
         if time.time() > deadline:
             return False
         time.sleep(0.1)
+
+
+def test_an_existing_cluster(work, tmp_path):
+    """`--scheduler ADDRESS`: a cluster started with the docs' `dask scheduler` and `dask worker`
+    commands runs the pairs; nothing of the run stays on its workers."""
+    import json
+    import subprocess
+    import sys
+
+    weights, methods, pairs, serial = work
+    bindir = os.path.dirname(sys.executable)
+    info = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen([os.path.join(bindir, "dask"), "scheduler", "--port", "0",
+                               "--no-dashboard", "--scheduler-file", str(info)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        deadline = time.time() + 60
+        while not info.is_file() and time.time() < deadline:
+            time.sleep(0.2)
+        address = json.loads(info.read_text())["address"]
+        procs.append(subprocess.Popen([os.path.join(bindir, "dask"), "worker", address,
+                                       "--nworkers", "2", "--nthreads", "1", "--no-dashboard"],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        lines = []
+        client, cluster = client_for(None, address, log=lines.append)
+        assert cluster is None
+        try:
+            client.wait_for_workers(2, timeout=60)
+            fast = [m for m in methods if m.backend != "rtl"]
+            with Runner(fast, weights, max_iter=6) as runner:
+                runner.open(log=lambda s: None)
+                want = run_all(pairs[:2], runner, "unseen", log=lambda s: None)
+            rows, _ = run_all_distributed(pairs[:2], Runner(fast, weights, max_iter=6), client,
+                                          "unseen", log=lines.append)
+            _same(want, rows)
+            left = client.run(lambda: len(__import__("pnlk.eval.distributed").eval
+                                          .distributed._RUNNERS))
+            assert set(left.values()) == {0}, left
+        finally:
+            client.close()
+        assert lines[0].startswith(f"dask: connected to {address}")
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+            p.wait(timeout=30)
