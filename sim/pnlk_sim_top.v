@@ -25,59 +25,63 @@ module pnlk_sim_top #(
     parameter FEED_WORDS = 256,              // words per beat of the feeder's input
     parameter FEED_AW    = 15,               // the feeder buffers 2**FEED_AW words
     parameter FEED_CW    = FEED_AW + 1       // bits of a word count 0..2**FEED_AW
-) (
-    input  wire         ap_clk,
-    input  wire         ap_rst_n,
-
-    // AXI4-Lite control (the core's)
-    input  wire [`PNLK_AXIL_ADDR_W-1:0] s_axi_control_AWADDR,
-    input  wire         s_axi_control_AWVALID,
-    output wire         s_axi_control_AWREADY,
-    input  wire [31:0]  s_axi_control_WDATA,
-    input  wire [3:0]   s_axi_control_WSTRB,
-    input  wire         s_axi_control_WVALID,
-    output wire         s_axi_control_WREADY,
-    output wire [1:0]   s_axi_control_BRESP,
-    output wire         s_axi_control_BVALID,
-    input  wire         s_axi_control_BREADY,
-    input  wire [`PNLK_AXIL_ADDR_W-1:0] s_axi_control_ARADDR,
-    input  wire         s_axi_control_ARVALID,
-    output wire         s_axi_control_ARREADY,
-    output wire [31:0]  s_axi_control_RDATA,
-    output wire [1:0]   s_axi_control_RRESP,
-    output wire         s_axi_control_RVALID,
-    input  wire         s_axi_control_RREADY,
-
-    // AXI4-Stream input, word by word: the core's own input while feed_sel = 0
-    input  wire [31:0]  s_axis_TDATA,
-    input  wire [3:0]   s_axis_TKEEP,
-    input  wire [3:0]   s_axis_TSTRB,
-    input  wire         s_axis_TVALID,
-    output wire         s_axis_TREADY,
-    input  wire         s_axis_TLAST,
-
-    // feeder: FEED_WORDS words per beat, lane 0 first; TKEEP marks the lanes that carry a word
-    // (lanes 0..n-1); TUSER on a beat puts TLAST on its last word. TREADY while a beat fits.
-    input  wire                    feed_sel,     // 1: the core's input comes from the feeder
-    input  wire                    feed_flush,   // drop every buffered word (held for a cycle)
-    input  wire [32*FEED_WORDS-1:0] s_feed_TDATA,
-    input  wire [FEED_WORDS-1:0]   s_feed_TKEEP,
-    input  wire                    s_feed_TVALID,
-    output wire                    s_feed_TREADY,
-    input  wire                    s_feed_TUSER,
-    output wire [FEED_CW-1:0]      feed_free,    // words the buffer has room for
-    output wire                    feed_half,    // at least half of the buffer is free
-
-    // AXI4-Stream output (the core's)
-    output wire [31:0]  m_axis_TDATA,
-    output wire [3:0]   m_axis_TKEEP,
-    output wire [3:0]   m_axis_TSTRB,
-    output wire         m_axis_TVALID,
-    input  wire         m_axis_TREADY,
-    output wire         m_axis_TLAST,
-
-    output wire         interrupt
 );
+
+// The bench's side: driven (reg) or read (wire) by cocotb through VPI. The module has no ports:
+// cocotb reaches these as public variables (sim/public.vlt). As ports they would be copied between
+// the model's interface and the module on every evaluation, the 8,192-bit feeder beat included.
+
+reg                    ap_clk;
+reg                    ap_rst_n;
+
+// AXI4-Lite control (the core's)
+reg  [`PNLK_AXIL_ADDR_W-1:0] s_axi_control_AWADDR;
+reg                    s_axi_control_AWVALID;
+wire                   s_axi_control_AWREADY;
+reg  [31:0]            s_axi_control_WDATA;
+reg  [3:0]             s_axi_control_WSTRB;
+reg                    s_axi_control_WVALID;
+wire                   s_axi_control_WREADY;
+wire [1:0]             s_axi_control_BRESP;
+wire                   s_axi_control_BVALID;
+reg                    s_axi_control_BREADY;
+reg  [`PNLK_AXIL_ADDR_W-1:0] s_axi_control_ARADDR;
+reg                    s_axi_control_ARVALID;
+wire                   s_axi_control_ARREADY;
+wire [31:0]            s_axi_control_RDATA;
+wire [1:0]             s_axi_control_RRESP;
+wire                   s_axi_control_RVALID;
+reg                    s_axi_control_RREADY;
+
+// AXI4-Stream input, word by word: the core's own input while feed_sel = 0
+reg  [31:0]            s_axis_TDATA;
+reg  [3:0]             s_axis_TKEEP;
+reg  [3:0]             s_axis_TSTRB;
+reg                    s_axis_TVALID;
+wire                   s_axis_TREADY;
+reg                    s_axis_TLAST;
+
+// feeder: FEED_WORDS words per beat, lane 0 first; TKEEP marks the lanes that carry a word
+// (lanes 0..n-1); TUSER on a beat puts TLAST on its last word. TREADY while a beat fits.
+reg                    feed_sel;         // 1: the core's input comes from the feeder
+reg                    feed_flush;       // drop every buffered word (held for a cycle)
+reg  [32*FEED_WORDS-1:0] s_feed_TDATA;
+reg  [FEED_WORDS-1:0]  s_feed_TKEEP;
+reg                    s_feed_TVALID;
+wire                   s_feed_TREADY;
+reg                    s_feed_TUSER;
+wire [FEED_CW-1:0]     feed_free;        // words the buffer has room for
+wire                   feed_half;        // at least half of the buffer is free
+
+// AXI4-Stream output (the core's)
+wire [31:0]            m_axis_TDATA;
+wire [3:0]             m_axis_TKEEP;
+wire [3:0]             m_axis_TSTRB;
+wire                   m_axis_TVALID;
+reg                    m_axis_TREADY;
+wire                   m_axis_TLAST;
+
+wire                   interrupt;
 
 localparam integer DEPTH = 1 << FEED_AW;
 
@@ -96,19 +100,19 @@ reg  [FEED_CW-1:0] wr_ptr_reg, rd_ptr_reg;
 
 wire [FEED_CW-1:0] used = wr_ptr_reg - rd_ptr_reg;
 wire [FEED_CW-1:0] free_words = DEPTH[FEED_CW-1:0] - used;
-wire               feed_valid = used != 0 && !feed_flush;
-wire [32:0]        feed_head = mem[rd_ptr_reg[FEED_AW-1:0]];
+wire               buf_valid = used != 0 && !feed_flush;
+wire [32:0]        buf_head = mem[rd_ptr_reg[FEED_AW-1:0]];
 
 wire core_tready;
-wire feed_push = s_feed_TVALID && s_feed_TREADY;
-wire feed_pop  = feed_sel && feed_valid && core_tready;
+wire buf_push = s_feed_TVALID && s_feed_TREADY;
+wire buf_pop  = feed_sel && buf_valid && core_tready;
 
 assign s_feed_TREADY = free_words >= FEED_WORDS[FEED_CW-1:0] && !feed_flush;
 assign feed_free = free_words;
 assign feed_half = free_words >= DEPTH[FEED_CW-1:0] / 2;
 
 // Lanes 0..n-1 of a beat carry words. Whatever looks at the lanes runs in the clocked block,
-// under feed_push: Verilator evaluates the combinational logic of top-level inputs on every
+// under buf_push: Verilator evaluates the combinational logic of top-level inputs on every
 // evaluation (twice a cycle), where a loop over the lanes would cost every cycle.
 function [FEED_CW-1:0] kept_words(input [FEED_WORDS-1:0] keep);
     integer k;
@@ -128,7 +132,7 @@ always @(posedge ap_clk) begin
     end else if (feed_flush) begin
         rd_ptr_reg <= wr_ptr_reg;
     end else begin
-        if (feed_push) begin
+        if (buf_push) begin
             for (wi = 0; wi < FEED_WORDS; wi = wi + 1) begin
                 if (s_feed_TKEEP[wi]) begin
                     mem[wr_ptr_reg[FEED_AW-1:0] + wi[FEED_AW-1:0]] <=
@@ -139,7 +143,7 @@ always @(posedge ap_clk) begin
             end
             wr_ptr_reg <= wr_ptr_reg + kept_words(s_feed_TKEEP);
         end
-        if (feed_pop) rd_ptr_reg <= rd_ptr_reg + 1'b1;
+        if (buf_pop) rd_ptr_reg <= rd_ptr_reg + 1'b1;
     end
 end
 
@@ -172,12 +176,12 @@ u_core (
     .s_axi_control_RRESP(s_axi_control_RRESP),
     .s_axi_control_RVALID(s_axi_control_RVALID),
     .s_axi_control_RREADY(s_axi_control_RREADY),
-    .s_axis_TDATA(feed_sel ? feed_head[31:0] : s_axis_TDATA),
+    .s_axis_TDATA(feed_sel ? buf_head[31:0] : s_axis_TDATA),
     .s_axis_TKEEP(feed_sel ? 4'hF : s_axis_TKEEP),
     .s_axis_TSTRB(feed_sel ? 4'hF : s_axis_TSTRB),
-    .s_axis_TVALID(feed_sel ? feed_valid : s_axis_TVALID),
+    .s_axis_TVALID(feed_sel ? buf_valid : s_axis_TVALID),
     .s_axis_TREADY(core_tready),
-    .s_axis_TLAST(feed_sel ? feed_head[32] : s_axis_TLAST),
+    .s_axis_TLAST(feed_sel ? buf_head[32] : s_axis_TLAST),
     .m_axis_TDATA(m_axis_TDATA),
     .m_axis_TKEEP(m_axis_TKEEP),
     .m_axis_TSTRB(m_axis_TSTRB),
