@@ -15,7 +15,7 @@ BOARD_PY    := $(BOARD_VENV)/bin/python
 BOARD_STAMP := $(BOARD_VENV)/.installed
 PYTEST_ARGS ?=
 
-.PHONY: help venv venv-board demo test test-quick sim synth synth-table plan lint regmap bench bench-sim train eval clean
+.PHONY: help venv venv-board demo test test-quick sim synth synth-table plan lint regmap bench bench-sim train eval eval-rtl clean
 CONFIG   ?= paper-w32
 
 help:
@@ -33,6 +33,7 @@ help:
 	@echo "make bench-sim   co-simulation speed vs raw Verilator (CONFIG=..., BENCH_SIM_ARGS=...)"
 	@echo "make train       train the default model on the CPU (~45 min) into pysw/pnlk/data/"
 	@echo "make eval        reproduce the paper's figures into docs/figures (~45 min)"
+	@echo "make eval-rtl    the unseen accuracy figure with the rtl backend on all 209 pairs (hours)"
 
 venv: $(STAMP)
 venv-board: $(BOARD_STAMP)
@@ -135,6 +136,14 @@ eval: $(STAMP)
 	$(PNLK) eval accuracy --split seen --samples 8 --out-dir $(FIGURES) $(EVAL_ARGS)
 	$(PNLK) eval quant --split unseen --samples 6 --out-dir $(FIGURES)
 	$(PNLK) bench time --rtl --out-dir $(FIGURES)
+
+# The unseen-split accuracy figure with the rtl backend on every pair (209 pairs, each about 27
+# extractions of 527k simulated cycles: about 4.5 CPU hours, on a local Dask cluster of
+# EVAL_RTL_WORKERS processes). Interrupted, it goes on where it stopped (--resume).
+EVAL_RTL_WORKERS ?= 2
+eval-rtl: $(STAMP)
+	$(PNLK) eval accuracy --split unseen --rtl --rtl-pairs all --rtl-angles all \
+	  --workers $(EVAL_RTL_WORKERS) --resume --out-dir $(FIGURES) $(EVAL_ARGS)
 
 clean:
 	rm -rf build sim_build .pytest_cache

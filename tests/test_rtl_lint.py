@@ -10,7 +10,7 @@ pytest.importorskip("cocotb")
 from pnlk.errors import InputError  # noqa: E402
 from pnlk.sim.build import Build  # noqa: E402
 from pnlk.hw.config import CONFIGS, CoreConfig  # noqa: E402
-from pnlk.sim.config import PUBLIC_VLT, rtl_sources  # noqa: E402
+from pnlk.sim.config import PUBLIC_VLT, SIM_TOP, rtl_sources  # noqa: E402
 from pnlk.sim.lint import lint  # noqa: E402
 from pnlk.paths import repo_root  # noqa: E402
 
@@ -34,8 +34,8 @@ def test_rtl_refuses_illegal_parallelism(tmp_path, capfd):
     good = CoreConfig("probe", (3, 8, 16), (1, 4), 16)
     params = good.parameters()
     params["PAR"] = params["PAR"][:-8] + "00030001"  # B_2 = 3 does not divide D_2 = 16
-    build = Build(name="bad-par", toplevel="pnlk_core", root=tmp_path,
-                  sources=[PUBLIC_VLT] + rtl_sources(), parameters=params,
+    build = Build(name="bad-par", toplevel="pnlk_sim_top", root=tmp_path,
+                  sources=[PUBLIC_VLT, SIM_TOP] + rtl_sources(), parameters=params,
                   includes=[repo_root() / "rtl"], build_args=["-Wall"])
     (tmp_path / "tb_idle.py").write_text(
         "import cocotb\nfrom cocotb.triggers import Timer\n\n\n@cocotb.test()\n"

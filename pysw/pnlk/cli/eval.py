@@ -248,7 +248,10 @@ def run_accuracy(args) -> int:
              if args.rtl else ""), flush=True)
     out = Path(args.out_dir)
     stem = f"accuracy_{args.split}"
-    journal = Journal(out / f"{stem}.journal.jsonl", resume=args.resume)
+    journal = Journal(out / f"{stem}.journal.jsonl", resume=args.resume, settings={
+        "model": model, "split": args.split, "train_half": half, "num_points": args.num_points,
+        "max_iter": args.max_iter, "xtol": args.xtol, "seed": args.seed,
+        "samples": [s.name for s in samples]})
     if len(journal):
         print(f"resuming: {len(journal)} pair(s) recorded in {journal.path}", flush=True)
     rows, _ = _run_pairs(args, methods, weights, pairs, subsets, journal=journal)

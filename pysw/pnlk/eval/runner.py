@@ -147,22 +147,34 @@ class Journal:
     """The finished pairs of a long run, one JSON line each (rows and transforms), so that an
     interrupted run picks up where it stopped (``pnlk eval ... --resume``)."""
 
-    def __init__(self, path: str | os.PathLike, resume: bool = False):
+    def __init__(self, path: str | os.PathLike, resume: bool = False, settings: dict | None = None):
+        """``settings``: what the rows depend on besides the pair (model, N, iterations, seed, ...);
+        the first line records them, and a journal of other settings is not resumed."""
         import json
 
         self.path = Path(path)
+        self.settings = json.loads(json.dumps(settings or {}))
         self._done: dict[tuple[str, float], list[dict]] = {}
         if resume and self.path.is_file():
-            for line in self.path.read_text().splitlines():
+            lines = self.path.read_text().splitlines()
+            head = json.loads(lines[0]) if lines else {}
+            old = head.get("settings") or {}
+            if old != self.settings:
+                diff = ", ".join(f"{k} {old.get(k)!r} there, {self.settings.get(k)!r} here"
+                                 for k in sorted(set(old) | set(self.settings))
+                                 if old.get(k) != self.settings.get(k))
+                raise InputError(f"{self.path} was written by a run with other settings ({diff}); "
+                                 "run without --resume to start over")
+            for line in lines[1:]:
                 try:
                     entry = json.loads(line)
                 except ValueError:  # a line cut short when the run was stopped
                     continue
                 rows = [{**r, "_transform": np.array(r["_transform"])} for r in entry["rows"]]
                 self._done[(entry["sample"], float(entry["angle_deg"]))] = rows
-        elif self.path.is_file():
-            self.path.unlink()
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        else:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.path.write_text(json.dumps({"settings": self.settings}) + "\n")
 
     def __len__(self) -> int:
         return len(self._done)
