@@ -15,7 +15,7 @@ BOARD_PY    := $(BOARD_VENV)/bin/python
 BOARD_STAMP := $(BOARD_VENV)/.installed
 PYTEST_ARGS ?=
 
-.PHONY: help venv venv-board demo test test-quick sim synth synth-table plan lint regmap bench train eval eval-latency clean
+.PHONY: help venv venv-board demo test test-quick sim synth synth-table plan lint regmap bench bench-sim train eval eval-latency eval-rtl clean
 CONFIG   ?= paper-w32
 
 help:
@@ -30,9 +30,11 @@ help:
 	@echo "make lint        verilator --lint-only -Wall on the RTL"
 	@echo "make regmap      regenerate rtl/hls/docs files from pysw/pnlk/hw/regmap.json"
 	@echo "make bench       print the benchmarks (registration time and extractor calls vs N)"
+	@echo "make bench-sim   co-simulation speed vs raw Verilator (CONFIG=..., BENCH_SIM_ARGS=...)"
 	@echo "make train       train the default model on the CPU (~45 min) into pysw/pnlk/data/"
 	@echo "make eval        reproduce the paper's figures into docs/figures (~45 min)"
 	@echo "make eval-latency PointNetLK's stopping rules and Jacobians on the eval sets (~2 h)"
+	@echo "make eval-rtl    the unseen accuracy figure with the rtl backend on all 209 pairs (hours)"
 
 venv: $(STAMP)
 venv-board: $(BOARD_STAMP)
@@ -111,6 +113,14 @@ regmap: $(STAMP)
 bench: $(STAMP)
 	$(PNLK) bench registration
 
+# Co-simulation against the raw C++ harness (sim/raw/pnlk_raw.cpp): simulated cycles/s of the
+# weight upload and an N = 1024 extraction, raw, co-sim and co-sim word by word, in interleaved
+# pairs, with their ratios (docs/simulation.md). BENCH_SIM_ARGS=--options compares Verilator
+# options on the raw harness instead.
+BENCH_SIM_ARGS ?=
+bench-sim: $(STAMP)
+	$(PNLK) bench sim --config $(CONFIG) $(BENCH_SIM_ARGS)
+
 # The packaged default model (docs/training.md): both stages on the CPU, about 45 minutes on
 # 2 cores; checkpoints in build/train (continue an interrupted run with TRAIN_ARGS=--resume).
 TRAIN_ARGS ?=
@@ -137,6 +147,13 @@ eval-latency: $(STAMP)
 	$(PNLK) eval variants --split unseen --backend float --stops xtol --out-dir $(FIGURES)
 	$(PNLK) eval variants --split seen --samples 8 --backend fixed32 --variants $(VARIANTS_FIXED) --out-dir $(FIGURES)
 	$(PNLK) eval variants --split seen --samples 8 --backend float --stops xtol --out-dir $(FIGURES)
+# The unseen-split accuracy figure with the rtl backend on every pair (209 pairs, each about 27
+# extractions of 527k simulated cycles: about 4.5 CPU hours, on a local Dask cluster of
+# EVAL_RTL_WORKERS processes). Interrupted, it goes on where it stopped (--resume).
+EVAL_RTL_WORKERS ?= 2
+eval-rtl: $(STAMP)
+	$(PNLK) eval accuracy --split unseen --rtl --rtl-pairs all --rtl-angles all \
+	  --workers $(EVAL_RTL_WORKERS) --resume --out-dir $(FIGURES) $(EVAL_ARGS)
 
 clean:
 	rm -rf build sim_build .pytest_cache

@@ -36,10 +36,13 @@ def add_parser(sub) -> None:
     a.add_argument("--rtl", action="store_true",
                    help="also run PointNetLK on the rtl backend (W=32, Verilator), on the subset "
                         "--rtl-pairs x --rtl-angles; fails with a message if it cannot start")
-    a.add_argument("--rtl-pairs", type=int, default=2, metavar="K",
-                   help="rtl: the first K samples (default 2)")
+    a.add_argument("--rtl-pairs", default="2", metavar="K",
+                   help="rtl: the first K samples, or 'all' (default 2)")
     a.add_argument("--rtl-angles", default="10,30,50",
-                   help="rtl: these angles, a subset of --angles (default 10,30,50)")
+                   help="rtl: these angles, a subset of --angles, or 'all' (default 10,30,50)")
+    a.add_argument("--resume", action="store_true",
+                   help="go on with an interrupted run: pairs recorded in --out-dir's "
+                        "accuracy_<split>.journal.jsonl are not run again")
     a.add_argument("--replot", action="store_true",
                    help="only redraw the PNG from the CSV and JSON already in --out-dir")
     a.set_defaults(func=run_accuracy)
@@ -106,6 +109,12 @@ def _common(p: argparse.ArgumentParser, default_samples: int | None = None) -> N
     p.add_argument("--seed", type=int, default=0, help="seed of the resampling and the perturbations")
     p.add_argument("--out-dir", default="build/eval", metavar="DIR",
                    help="where the CSV, PNG and JSON go (default build/eval)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="run the pairs as tasks on a local Dask cluster of N worker processes "
+                        "(each with its own simulator for rtl); the CSV is the serial one")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the pairs on an existing Dask cluster, e.g. tcp://host:8786 "
+                        "(`dask scheduler`, `dask worker ADDRESS`; see docs/results.md)")
 
 
 def _model(arg: str | None):
@@ -156,6 +165,37 @@ def _describe(args, model, half, samples, angles) -> str:
             f"seed {args.seed}")
 
 
+def _run_pairs(args, methods, weights, pairs, subsets=None, short=None, journal=None):
+    """The rows of every pair (serially, or as Dask tasks with --workers/--scheduler) and, per
+    fixed-point method, its saturation counts and extractions."""
+    from ..errors import InputError
+    from ..eval import Runner, run_all
+
+    log = lambda s: print(s, flush=True)  # noqa: E731
+    runner = Runner(methods, weights, max_iter=args.max_iter, xtol=args.xtol)
+    if args.workers is not None or args.scheduler:
+        from ..eval.distributed import client_for, run_all_distributed
+
+        if args.workers is not None and args.scheduler:
+            raise InputError("give either --workers (a local cluster) or --scheduler, not both")
+        client, cluster = client_for(args.workers, args.scheduler, log)
+        try:
+            return run_all_distributed(pairs, runner, client, args.split, subsets, log=log,
+                                       short=short, journal=journal)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    with runner:
+        runner.open(log=log)
+        rows = run_all(pairs, runner, args.split, subsets, log=log, short=short, journal=journal)
+        counts = {m.name: {"stats": runner.backends[m.name].total_stats,
+                           "calls": runner.backends[m.name].calls,
+                           "fmt": runner.backends[m.name].fmt}
+                  for m in methods if hasattr(runner.backends.get(m.name), "total_stats")}
+    return rows, counts
+
+
 def _shapes(samples) -> str:
     return f"{len(samples)} shape{'' if len(samples) == 1 else 's'}"
 
@@ -203,7 +243,8 @@ def _replot_accuracy(args) -> int:
 
 def run_accuracy(args) -> int:
     from ..errors import InputError
-    from ..eval import Runner, compare_transforms, parse_angles, parse_methods, run_all, summarize, write_csv
+    from ..eval import compare_transforms, parse_angles, parse_methods, summarize, write_csv
+    from ..eval.runner import Journal
     from ..eval.plots import plot_errors_vs_angle
 
     if args.replot:
@@ -211,11 +252,19 @@ def run_accuracy(args) -> int:
     methods = parse_methods(args.methods)
     if any(m.backend == "rtl" for m in methods):
         raise InputError("give the rtl backend with --rtl (it runs on a subset: --rtl-pairs, --rtl-angles)")
-    rtl_angles = parse_angles(args.rtl_angles) if args.rtl else []
-    if args.rtl and args.rtl_pairs < 1:
-        raise InputError(f"--rtl-pairs must be at least 1, got {args.rtl_pairs}")
+    rtl_pairs = None  # all
+    if args.rtl and args.rtl_pairs != "all":
+        try:
+            rtl_pairs = int(args.rtl_pairs)
+        except ValueError:
+            raise InputError(f"--rtl-pairs: a number or 'all', got {args.rtl_pairs!r}") from None
+        if rtl_pairs < 1:
+            raise InputError(f"--rtl-pairs must be at least 1, got {args.rtl_pairs}")
+    rtl_angles = parse_angles(args.rtl_angles) if args.rtl and args.rtl_angles != "all" else []
     weights, model, half, angles, samples, pairs = _setup(args)
     if args.rtl:
+        rtl_pairs = len(samples) if rtl_pairs is None else rtl_pairs
+        rtl_angles = rtl_angles or list(angles)
         missing = [a for a in rtl_angles if a not in angles]
         if missing:
             raise InputError(f"--rtl-angles {missing} are not among --angles")
@@ -225,17 +274,21 @@ def run_accuracy(args) -> int:
 
         rtl = parse_method("rtl32")
         methods.append(rtl)
-        keep = {s.name for s in samples[:args.rtl_pairs]}
+        keep = {s.name for s in samples[:rtl_pairs]}
         subsets[rtl.name] = lambda p: p.sample.name in keep and p.angle in rtl_angles
     print(_describe(args, model, half, samples, angles))
     print(f"methods: {', '.join(m.key for m in methods)}"
-          + (f" (rtl on {min(args.rtl_pairs, len(samples))} sample(s) x {len(rtl_angles)} angle(s))"
+          + (f" (rtl on {min(rtl_pairs, len(samples))} sample(s) x {len(rtl_angles)} angle(s))"
              if args.rtl else ""), flush=True)
-    with Runner(methods, weights, max_iter=args.max_iter, xtol=args.xtol) as runner:
-        runner.open(log=lambda s: print(s, flush=True))
-        rows = run_all(pairs, runner, args.split, subsets, log=lambda s: print(s, flush=True))
     out = Path(args.out_dir)
     stem = f"accuracy_{args.split}"
+    journal = Journal(out / f"{stem}.journal.jsonl", resume=args.resume, settings={
+        "model": model, "split": args.split, "train_half": half, "num_points": args.num_points,
+        "max_iter": args.max_iter, "xtol": args.xtol, "seed": args.seed,
+        "samples": [s.name for s in samples]})
+    if len(journal):
+        print(f"resuming: {len(journal)} pair(s) recorded in {journal.path}", flush=True)
+    rows, _ = _run_pairs(args, methods, weights, pairs, subsets, journal=journal)
     csv_path = write_csv(rows, out / f"{stem}.csv")
     summary = summarize(rows)
     print()
@@ -270,13 +323,14 @@ def run_accuracy(args) -> int:
          "angles": angles, "max_iter": args.max_iter, "xtol": args.xtol, "seed": args.seed,
          "num_points": args.num_points, "summary": _json_summary(summary), "comparisons": extra},
         indent=1))
+    journal.remove()
     print(f"wrote {csv_path}, {png} and {out / (stem + '.json')}")
     return 0
 
 
 def run_quant(args) -> int:
     from ..errors import InputError
-    from ..eval import Runner, parse_method, run_all, summarize, write_csv
+    from ..eval import parse_method, summarize, write_csv
     from ..eval.plots import plot_errors_vs_bits
     from ..eval.runner import compare_registrations
     from ..quant import parse_format
@@ -305,26 +359,23 @@ def run_quant(args) -> int:
           f"{', '.join(f.spec for f in formats) or 'none'}", flush=True)
     short = {m.name: (m.fmt.spec if m.fmt is not None else f"W{m.bits}" if m.bits else m.key)
              for m in methods}
-    with Runner(methods, weights, max_iter=args.max_iter, xtol=args.xtol) as runner:
-        runner.open()
-        rows = run_all(pairs, runner, args.split, log=lambda s: print(s, flush=True), short=short)
-        sat_rows = []
-        for m in methods:
-            if m.bits is None:
-                continue
-            be = runner.backends[m.name]
-            st = be.total_stats
-            fmt = be.fmt  # resolved: the F_w,l the model got
-            sat_rows.append({"format": fmt.spec, "bits": fmt.bits, "frac": fmt.frac,
-                             "weight_bits": fmt.weight_bits,
-                             "weight_frac": "/".join(map(str, fmt.weight_fracs(len(weights.layers)))),
-                             "extractions": be.calls,
-                             "inputs_saturated": st.inputs, "input_values": st.input_count,
-                             "weights_saturated": sum(st.weights), "biases_saturated": sum(st.biases),
-                             "outputs_high": sum(st.outputs_high), "outputs_low": sum(st.outputs_low),
-                             "outputs": sum(st.outputs),
-                             "per_layer_high": "/".join(map(str, st.outputs_high)),
-                             "per_layer_low": "/".join(map(str, st.outputs_low))})
+    rows, counts = _run_pairs(args, methods, weights, pairs, short=short)
+    sat_rows = []
+    n_layers = len(weights.layers)
+    for m in methods:
+        if m.bits is None or m.name not in counts:  # (no pair of this method ran here)
+            continue
+        st, calls, fmt = counts[m.name]["stats"], counts[m.name]["calls"], counts[m.name]["fmt"]
+        sat_rows.append({"format": fmt.spec, "bits": fmt.bits, "frac": fmt.frac,
+                         "weight_bits": fmt.weight_bits,
+                         "weight_frac": "/".join(map(str, fmt.weight_fracs(n_layers))),
+                         "extractions": calls,
+                         "inputs_saturated": st.inputs, "input_values": st.input_count,
+                         "weights_saturated": sum(st.weights), "biases_saturated": sum(st.biases),
+                         "outputs_high": sum(st.outputs_high), "outputs_low": sum(st.outputs_low),
+                         "outputs": sum(st.outputs),
+                         "per_layer_high": "/".join(map(str, st.outputs_high)),
+                         "per_layer_low": "/".join(map(str, st.outputs_low))})
     out = Path(args.out_dir)
     stem = f"quant_{args.split}"
     csv_path = write_csv(rows, out / f"{stem}.csv")

@@ -6,6 +6,7 @@ reused for every pair.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import os
@@ -21,7 +22,7 @@ from ..registration import DEFAULT_MAX_ITER
 from ..registration.methods import Method, method_from_name, parse_method, parse_methods
 from .pairs import EvalPair
 
-__all__ = ["COLUMNS", "Method", "Runner", "compare_transforms", "method_from_name", "parse_method",
+__all__ = ["COLUMNS", "Journal", "Method", "Runner", "compare_transforms", "method_from_name", "parse_method",
            "parse_methods", "read_csv", "run_all", "summarize", "write_csv"]
 
 #: CSV columns, in order (angle_deg is the perturbation angle theta in degrees; trans_err is
@@ -116,31 +117,126 @@ class Runner:
 
 def run_all(pairs: list[EvalPair], runner: Runner, split: str = "",
             subsets: dict[str, Callable[[EvalPair], bool]] | None = None,
-            log: Callable[[str], None] = print, short: dict[str, str] | None = None) -> list[dict]:
+            log: Callable[[str], None] = print, short: dict[str, str] | None = None,
+            journal: "Journal | None" = None) -> list[dict]:
     """Every pair with every method (or the pairs ``subsets[method.name]`` accepts), with a
-    progress line per pair and an estimate of the time left."""
+    progress line per pair and an estimate of the time left. With a ``journal``, each finished
+    pair is recorded there and pairs it already holds are not run again. pnlk.eval.distributed
+    runs the same on a Dask cluster."""
+    todo = plan(pairs, runner.methods, subsets)
+    progress = Progress(todo, runner.methods, log, short)
+    out: list[list[dict]] = []
+    for pair, methods in todo:
+        done = journal.rows(pair, methods) if journal is not None else None
+        if done is None:
+            done = []
+            for m in methods:
+                t = time.perf_counter()
+                row = runner.run(pair, m, split)
+                row["_wall_s"] = time.perf_counter() - t
+                done.append(row)
+            if journal is not None:
+                journal.record(pair, done)
+        out.append(done)
+        progress.pair_done(pair, done)
+    return [r for rows in out for r in rows]
+
+
+def plan(pairs: list[EvalPair], methods: list[Method],
+         subsets: dict[str, Callable[[EvalPair], bool]] | None = None):
+    """[(pair, the methods that run on it)], in the order of the rows."""
     subsets = subsets or {}
-    todo = [(p, [m for m in runner.methods if subsets.get(m.name, lambda _: True)(p)]) for p in pairs]
-    left = {m.name: sum(m in ms for _, ms in todo) for m in runner.methods}
-    spent = {m.name: [0.0, 0] for m in runner.methods}       # seconds, runs
-    rows: list[dict] = []
-    t0 = time.perf_counter()
-    for i, (pair, methods) in enumerate(todo, start=1):
+    return [(p, [m for m in methods if subsets.get(m.name, lambda _: True)(p)]) for p in pairs]
+
+
+class Journal:
+    """The finished pairs of a long run, one JSON line each (rows and transforms), so that an
+    interrupted run picks up where it stopped (``pnlk eval ... --resume``)."""
+
+    def __init__(self, path: str | os.PathLike, resume: bool = False, settings: dict | None = None):
+        """``settings``: what the rows depend on besides the pair (model, N, iterations, seed, ...);
+        the first line records them, and a journal of other settings is not resumed."""
+        import json
+
+        self.path = Path(path)
+        self.settings = json.loads(json.dumps(settings or {}))
+        self._done: dict[tuple[str, float], list[dict]] = {}
+        if resume and self.path.is_file():
+            lines = self.path.read_text().splitlines()
+            head = json.loads(lines[0]) if lines else {}
+            old = head.get("settings") or {}
+            if old != self.settings:
+                diff = ", ".join(f"{k} {old.get(k)!r} there, {self.settings.get(k)!r} here"
+                                 for k in sorted(set(old) | set(self.settings))
+                                 if old.get(k) != self.settings.get(k))
+                raise InputError(f"{self.path} was written by a run with other settings ({diff}); "
+                                 "run without --resume to start over")
+            for line in lines[1:]:
+                try:
+                    entry = json.loads(line)
+                except ValueError:  # a line cut short when the run was stopped
+                    continue
+                rows = [{**r, "_transform": np.array(r["_transform"])} for r in entry["rows"]]
+                self._done[(entry["sample"], float(entry["angle_deg"]))] = rows
+        else:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.path.write_text(json.dumps({"settings": self.settings}) + "\n")
+
+    def __len__(self) -> int:
+        return len(self._done)
+
+    def rows(self, pair: EvalPair, methods: list[Method]) -> list[dict] | None:
+        """The recorded rows of ``pair`` if it ran with exactly ``methods``, else None."""
+        rows = self._done.get((pair.sample.name, float(pair.angle)))
+        if rows is None or [r["method"] for r in rows] != [m.name for m in methods]:
+            return None
+        return rows
+
+    def record(self, pair: EvalPair, rows: list[dict]) -> None:
+        import json
+
+        entry = {"sample": pair.sample.name, "angle_deg": float(pair.angle),
+                 "rows": [{**r, "_transform": np.asarray(r["_transform"]).tolist()}
+                          for r in rows]}
+        with open(self.path, "a") as f:
+            f.write(json.dumps(entry) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        self._done[(pair.sample.name, float(pair.angle))] = rows
+
+    def remove(self) -> None:
+        with contextlib.suppress(FileNotFoundError):
+            self.path.unlink()
+
+
+class Progress:
+    """The progress line of each finished pair: its rotation errors, the elapsed time and an
+    estimate of the time left from each method's own mean time (the rtl backend is ~100x
+    slower), divided by ``parallel()`` (the workers that share the work)."""
+
+    def __init__(self, todo, methods, log, short=None, parallel: Callable[[], int] = lambda: 1):
+        self.total = len(todo)
+        self.left = {m.name: sum(m in ms for _, ms in todo) for m in methods}
+        self.spent = {m.name: [0.0, 0] for m in methods}       # seconds, runs
+        self.keys = {m.name: (short or {}).get(m.name, m.key) for m in methods}
+        self.log, self.parallel = log, parallel
+        self.done = 0
+        self.t0 = time.perf_counter()
+
+    def pair_done(self, pair: EvalPair, rows: list[dict]) -> None:
+        self.done += 1
         cells = []
-        for m in methods:
-            t = time.perf_counter()
-            row = runner.run(pair, m, split)
-            spent[m.name][0] += time.perf_counter() - t
-            spent[m.name][1] += 1
-            left[m.name] -= 1
-            rows.append(row)
-            cells.append(f"{(short or {}).get(m.name, m.key)} {row['rot_err_deg']:.3g}")
-        # the time left, from each method's own mean time (the rtl backend is ~100x slower)
-        eta = sum(left[k] * s_ / n for k, (s_, n) in spent.items() if n)
-        el = time.perf_counter() - t0
-        log(f"[{i:{len(str(len(todo)))}d}/{len(todo)}] {pair.sample.name:<16} theta {pair.angle:5.1f}: "
-            f"rot err [deg] {' | '.join(cells)}  (elapsed {_fmt(el)}, ETA {_fmt(eta)})")
-    return rows
+        for row in rows:
+            name = row["method"]
+            self.spent[name][0] += row.get("_wall_s", row["time_s"])
+            self.spent[name][1] += 1
+            self.left[name] -= 1
+            cells.append(f"{self.keys[name]} {row['rot_err_deg']:.3g}")
+        eta = sum(self.left[k] * s_ / n for k, (s_, n) in self.spent.items() if n) / self.parallel()
+        el = time.perf_counter() - self.t0
+        self.log(f"[{self.done:{len(str(self.total))}d}/{self.total}] {pair.sample.name:<16} "
+                 f"theta {pair.angle:5.1f}: rot err [deg] {' | '.join(cells)}  "
+                 f"(elapsed {_fmt(el)}, ETA {_fmt(eta)})")
 
 
 def _fmt(s: float) -> str:
