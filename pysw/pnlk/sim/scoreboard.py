@@ -83,20 +83,23 @@ class ProtocolModel:
         self.err = self.words = self.crc = self.points = 0
         self.start_ignored = self.bad_write = False
 
-    def values(self, words: np.ndarray) -> np.ndarray:
-        """The W-bit values the core takes from words: the low W bits, sign-extended."""
-        w = np.asarray(words, dtype=np.uint32).astype(np.int64) & ((1 << self.fmt.bits) - 1)
-        return np.where(w >= (1 << (self.fmt.bits - 1)), w - (1 << self.fmt.bits), w)
+    def values(self, words: np.ndarray, bits: int | None = None) -> np.ndarray:
+        """The values the core takes from words: the low ``bits`` bits (default W_a: a
+        coordinate or a bias; W_w for a weight), sign-extended."""
+        bits = self.fmt.bits if bits is None else bits
+        w = np.asarray(words, dtype=np.uint32).astype(np.int64) & ((1 << bits) - 1)
+        return np.where(w >= (1 << (bits - 1)), w - (1 << bits), w)
 
     def _net_from_words(self, words: np.ndarray) -> QuantizedNet:
-        v = self.values(words)
+        n = len(self.widths) - 1
         ws, bs, k = [], [], 0
-        for a, b in zip(self.widths[:-1], self.widths[1:]):
-            ws.append(v[k:k + a * b].reshape(b, a) / self.fmt.scale)
+        for l, (a, b) in enumerate(zip(self.widths[:-1], self.widths[1:])):
+            wf = self.fmt.weight_format(l, n)   # W_w bits at F_w,l
+            ws.append(self.values(words[k:k + a * b], wf.bits).reshape(b, a) / wf.scale)
             k += a * b
-            bs.append(v[k:k + b] / self.fmt.scale)
+            bs.append(self.values(words[k:k + b]) / self.fmt.scale)
             k += b
-        # q / 2**F quantizes back to exactly q (no saturation: q has W bits)
+        # q / 2**F quantizes back to exactly q (no saturation: q fits its width)
         return QuantizedNet(FoldedWeights(weights=ws, biases=bs), self.fmt)
 
     def _finish(self, err: int) -> None:
