@@ -1,7 +1,8 @@
 """``pnlk eval``: the paper's accuracy experiments, as CSV and PNG.
 
 * ``pnlk eval accuracy``: rotation and translation error against theta for PointNetLK on several
-  backends and ICP, on the same pairs (Sec. V-A, Fig. 7), for the seen or the unseen class half.
+  backends and ICP, on the same pairs (Sec. V-A, Fig. 7), for the seen or the unseen class half,
+  under the paper's protocol or a realistic one (``--protocol resampled|noisy|partial``).
 * ``pnlk eval quant``: the same against the word width W = 16..32 of the fixed backend (Fig. 11),
   with the saturation counts of each W.
 """
@@ -40,6 +41,28 @@ def add_parser(sub) -> None:
                    help="only redraw the PNG from the CSV and JSON already in --out-dir")
     a.set_defaults(func=run_accuracy)
 
+    sc = esub.add_parser("scans", help="register real range scans (Stanford Bunny) with bun.conf ground truth",
+                         description="Register every ordered pair of the Stanford Bunny range scans "
+                                     "bun000, bun045 and bun090 (Stanford 3D Scanning Repository) with "
+                                     "each method, against the poses of bun.conf. Both clouds are put "
+                                     "into the template's unit cube; errors are reported in degrees "
+                                     "and millimetres.")
+    sc.add_argument("--weights", metavar="FILE", default=None,
+                    help="weights .npz or a PyTorch checkpoint .pth (default: the packaged model)")
+    sc.add_argument("--data", metavar="DIR", default=None,
+                    help="datasets directory holding bunny/data (default PNLK_DATA or ../shared/data)")
+    sc.add_argument("--methods", default="float,fixed32,icp,icp-centered",
+                    help="comma-separated, as for accuracy (default float,fixed32,icp,icp-centered)")
+    sc.add_argument("--num-points", type=int, default=1024, metavar="N", help="points per scan (default 1024)")
+    sc.add_argument("--max-iter", type=int, default=20, help="most iterations (default 20)")
+    sc.add_argument("--xtol", type=float, default=1e-7, help="stop when ||xi|| < xtol (default 1e-7)")
+    sc.add_argument("--repeats", type=int, default=1, metavar="R",
+                    help="samplings of each pair (default 1)")
+    sc.add_argument("--seed", type=int, default=0, help="seed of the resampling (default 0)")
+    sc.add_argument("--out-dir", default="build/eval", metavar="DIR",
+                    help="where scans_bunny.csv, .png and .json go (default build/eval)")
+    sc.set_defaults(func=run_scans)
+
     q = esub.add_parser("quant", help="errors vs word width W of the fixed backend (Fig. 11)",
                         description="Register the pairs with the fixed backend at each W "
                                     "(F = W/2 - 1) and with float, and count saturations.")
@@ -51,7 +74,9 @@ def add_parser(sub) -> None:
 
 
 def _common(p: argparse.ArgumentParser, default_samples: int | None = None) -> None:
-    from ..eval.pairs import DEFAULT_ANGLES, SPLITS
+    from ..eval.pairs import DEFAULT_ANGLES, PROTOCOLS, SPLITS, Protocol
+
+    d = Protocol()
 
     p.add_argument("--weights", metavar="FILE", default=None,
                    help="weights .npz or a PyTorch checkpoint .pth (default: the packaged model)")
@@ -71,6 +96,19 @@ def _common(p: argparse.ArgumentParser, default_samples: int | None = None) -> N
     p.add_argument("--max-iter", type=int, default=20, help="most iterations (default 20)")
     p.add_argument("--xtol", type=float, default=1e-7, help="stop when ||xi|| < xtol (default 1e-7)")
     p.add_argument("--seed", type=int, default=0, help="seed of the resampling and the perturbations")
+    p.add_argument("--protocol", choices=PROTOCOLS, default="same",
+                   help="how the source is made: same (the template's points moved, the paper's "
+                        "protocol), resampled (an independent sample of the shape), noisy "
+                        "(resampled + Gaussian noise and outliers), partial (one side of the "
+                        "shape, as a range scan sees it) (default same)")
+    p.add_argument("--sigma", type=float, default=d.sigma, metavar="S",
+                   help=f"noisy: noise standard deviation per axis, unit-cube units (default {d.sigma:g})")
+    p.add_argument("--outliers", type=float, default=d.outliers, metavar="RATE",
+                   help=f"noisy: share of source points replaced by outliers (default {d.outliers:g})")
+    p.add_argument("--keep", type=float, default=d.keep, metavar="F",
+                   help=f"partial: share of the surface the source keeps (default {d.keep:g})")
+    p.add_argument("--repeats", type=int, default=1, metavar="R",
+                   help="pairs per shape and angle, each with its own samples and perturbation (default 1)")
     p.add_argument("--out-dir", default="build/eval", metavar="DIR",
                    help="where the CSV, PNG and JSON go (default build/eval)")
 
@@ -103,18 +141,34 @@ def _setup(args):
     mn = (Path(args.data) if args.data else paths.data_dir()) / "modelnet40"
     if not mn.is_dir():
         raise InputError(f"ModelNet40 not found: {mn} is not a directory (set --data or PNLK_DATA)")
+    protocol = _protocol(args)
+    if args.repeats < 1:
+        raise InputError(f"--repeats must be at least 1, got {args.repeats}")
     weights, desc = _model(args.weights)
     half = args.train_half or (weights.meta.get("config") or {}).get("half") or "half1"
     samples = load_samples(args.split, half, args.data, args.num_points, args.samples, seed=args.seed)
-    pairs = make_pairs(samples, angles, seed=args.seed)
+    pairs = make_pairs(samples, angles, seed=args.seed, protocol=protocol, repeats=args.repeats)
     model = (f"{desc} ({'-'.join(map(str, weights.widths))}, {weights.meta.get('source', '?')}); "
              f"trained on ModelNet40 {half}")
     return weights, model, half, angles, samples, pairs
 
 
+def _protocol(args):
+    from ..eval.pairs import Protocol
+
+    return Protocol(args.protocol, sigma=args.sigma, outliers=args.outliers, keep=args.keep)
+
+
+def _stem(kind: str, args) -> str:
+    """``accuracy_unseen`` for the paper's protocol, ``accuracy_unseen_resampled`` for another."""
+    return f"{kind}_{args.split}" + ("" if args.protocol == "same" else f"_{args.protocol}")
+
+
 def _describe(args, model, half, samples, angles) -> str:
     kinds = sorted({s.layout for s in samples})
+    reps = f", {args.repeats} pairs per shape and angle" if args.repeats > 1 else ""
     return (f"model: {model}\n"
+            f"protocol: {_protocol(args).describe()}{reps}\n"
             f"split: {args.split} ({'the training half' if args.split == 'seen' else 'the other half'}), "
             f"{len(samples)} ModelNet40 train-split shapes ({', '.join(kinds)}; Wu et al., CVPR 2015), "
             f"N = {args.num_points}, unit cube\n"
@@ -143,9 +197,12 @@ def _json_summary(summary) -> list[dict]:
     return [{"method": k[0], "angle_deg": k[1], **v} for k, v in sorted(summary.items())]
 
 
-def _accuracy_title(split: str, n_samples: int, num_points: int, half: str) -> str:
+def _accuracy_title(split: str, n_samples: int, num_points: int, half: str,
+                    protocol: str = "same", settings: dict | None = None) -> str:
+    how = {"same": "", "resampled": ", sources resampled"}.get(
+        protocol, f", {protocol} sources ({', '.join(f'{k} {v:g}' for k, v in (settings or {}).items())})")
     return (f"PointNetLK vs ICP on ModelNet40, {split} classes ({n_samples} "
-            f"shape{'' if n_samples == 1 else 's'}, N = {num_points}); trained on {half}")
+            f"shape{'' if n_samples == 1 else 's'}, N = {num_points}{how}); trained on {half}")
 
 
 def _replot_accuracy(args) -> int:
@@ -155,14 +212,15 @@ def _replot_accuracy(args) -> int:
     from ..eval.runner import method_from_name, read_csv
 
     out = Path(args.out_dir)
-    stem = f"accuracy_{args.split}"
+    stem = _stem("accuracy", args)
     rows = read_csv(out / f"{stem}.csv")
     try:
         meta = json.loads((out / f"{stem}.json").read_text())
     except (OSError, ValueError) as e:
         raise InputError(f"no results to redraw: {out / (stem + '.json')} ({e})") from None
     methods = [method_from_name(n) for n in dict.fromkeys(r["method"] for r in rows)]
-    title = _accuracy_title(args.split, len(meta["samples"]), meta["num_points"], meta["train_half"])
+    title = _accuracy_title(args.split, len(meta["samples"]), meta["num_points"], meta["train_half"],
+                            meta.get("protocol", "same"), meta.get("protocol_settings"))
     png = plot_errors_vs_angle(summarize(rows), methods, out / f"{stem}.png", title)
     print(f"redrew {png} from {out / (stem + '.csv')}")
     return 0
@@ -202,13 +260,14 @@ def run_accuracy(args) -> int:
         runner.open(log=lambda s: print(s, flush=True))
         rows = run_all(pairs, runner, args.split, subsets, log=lambda s: print(s, flush=True))
     out = Path(args.out_dir)
-    stem = f"accuracy_{args.split}"
+    stem = _stem("accuracy", args)
     csv_path = write_csv(rows, out / f"{stem}.csv")
     summary = summarize(rows)
     print()
     _print_table(summary, methods, angles, "rot_median", "median rotation error [deg]")
     _print_table(summary, methods, angles, "trans_median", "median translation error [unit cube]")
     _print_table(summary, methods, angles, "ok_1deg", "share of pairs with rotation error < 1 deg")
+    _print_table(summary, methods, angles, "ok_2deg", "share of pairs with rotation error < 2 deg")
     extra = {}
     lk = [m for m in methods if m.backend == "float"] or [m for m in methods if m.kind == "lk"]
     icp = [m for m in methods if m.kind == "icp"]
@@ -230,12 +289,16 @@ def run_accuracy(args) -> int:
                   f"max |d trans err| {c['max_d_trans']:.3g}")
     if args.rtl and "pointnetlk-fixed-w32 vs pointnetlk-rtl-w32" not in extra:
         print("rtl vs fixed32: not compared (add fixed32 to --methods)")
-    title = _accuracy_title(args.split, len(samples), args.num_points, half)
+    protocol = _protocol(args)
+    title = _accuracy_title(args.split, len(samples), args.num_points, half, protocol.name,
+                            protocol.settings())
     png = plot_errors_vs_angle(summary, methods, out / f"{stem}.png", title)
     (out / f"{stem}.json").write_text(json.dumps(
         {"model": model, "split": args.split, "train_half": half, "samples": [s.name for s in samples],
          "angles": angles, "max_iter": args.max_iter, "xtol": args.xtol, "seed": args.seed,
-         "num_points": args.num_points, "summary": _json_summary(summary), "comparisons": extra},
+         "num_points": args.num_points, "protocol": protocol.name,
+         "protocol_settings": protocol.settings(), "repeats": args.repeats,
+         "summary": _json_summary(summary), "comparisons": extra},
         indent=1))
     print(f"wrote {csv_path}, {png} and {out / (stem + '.json')}")
     return 0
@@ -276,7 +339,7 @@ def run_quant(args) -> int:
                              "per_layer_high": "/".join(map(str, st.outputs_high)),
                              "per_layer_low": "/".join(map(str, st.outputs_low))})
     out = Path(args.out_dir)
-    stem = f"quant_{args.split}"
+    stem = _stem("quant", args)
     csv_path = write_csv(rows, out / f"{stem}.csv")
     sat_cols = list(sat_rows[0]) if sat_rows else []
     sat_path = write_csv(sat_rows, out / f"{stem}_saturation.csv", columns=sat_cols)
@@ -299,7 +362,73 @@ def run_quant(args) -> int:
                               out / f"{stem}.png", title)
     (out / f"{stem}.json").write_text(json.dumps(
         {"model": model, "split": args.split, "train_half": half, "samples": [s.name for s in samples],
-         "angles": angles, "bits": bits, "summary": _json_summary(summary), "saturation": sat_rows},
+         "angles": angles, "bits": bits, "protocol": args.protocol,
+         "protocol_settings": _protocol(args).settings(), "repeats": args.repeats,
+         "summary": _json_summary(summary), "saturation": sat_rows},
         indent=1))
     print(f"wrote {csv_path}, {sat_path}, {png} and {out / (stem + '.json')}")
+    return 0
+
+
+def run_scans(args) -> int:
+    import numpy as np
+
+    from ..errors import InputError
+    from ..eval import Runner, parse_methods, run_all, write_csv
+    from ..eval.plots import plot_scans
+    from ..eval.runner import COLUMNS
+    from ..eval.scans import scan_pairs, scan_rows_mm
+
+    methods = parse_methods(args.methods)
+    if any(m.backend == "rtl" for m in methods):
+        raise InputError("the scans run float and fixed-point backends and ICP; leave out rtl")
+    if args.max_iter < 0:
+        raise InputError(f"--max-iter must be >= 0, got {args.max_iter}")
+    from .. import paths
+
+    scan_dir = (Path(args.data) if args.data else paths.data_dir()) / "bunny" / "data"
+    pairs = scan_pairs(scan_dir, args.num_points, args.seed, repeats=args.repeats)
+    weights, desc = _model(args.weights)
+    print(f"model: {desc} ({'-'.join(map(str, weights.widths))}, {weights.meta.get('source', '?')})")
+    print(f"Stanford Bunny range scans (Stanford Computer Graphics Laboratory, 3D Scanning Repository), "
+          f"ground truth bun.conf; N = {args.num_points} per scan, both in the template's unit cube; "
+          f"max {args.max_iter} iterations, xtol {args.xtol:g}")
+    print(f"methods: {', '.join(m.key for m in methods)}", flush=True)
+    with Runner(methods, weights, max_iter=args.max_iter, xtol=args.xtol) as runner:
+        runner.open(log=lambda s: print(s, flush=True))
+        rows = run_all([p.pair for p in pairs], runner, "scans", log=lambda s: print(s, flush=True))
+    rows = scan_rows_mm(rows, pairs)
+    out = Path(args.out_dir)
+    csv_path = write_csv(rows, out / "scans_bunny.csv", columns=COLUMNS + ("trans_err_mm",))
+    print()
+    print("rotation error [deg] / translation error [mm] (converged: *)")
+    names = list(dict.fromkeys(p.pair.sample.name for p in pairs))
+    w = max(16, max(len(m.key) for m in methods) + 4)
+    print(f"{'pair':<16}{'start':>14}" + "".join(f"{m.key:>{w}}" for m in methods))
+    summary = []
+    for name in names:
+        sp = next(p for p in pairs if p.pair.sample.name == name)
+        r0, t0 = sp.initial_errors
+        cells = []
+        rec = {"pair": name, "gt_angle_deg": sp.pair.angle, "initial_trans_mm": t0, "methods": {}}
+        for m in methods:
+            rs = [r for r in rows if r["sample"] == name and r["method"] == m.name]
+            rot = float(np.median([r["rot_err_deg"] for r in rs]))
+            mm = float(np.median([r["trans_err_mm"] for r in rs]))
+            conv = sum(r["converged"] for r in rs)
+            star = "*" if conv == len(rs) else ("~" if conv else " ")
+            cells.append(f"{f'{rot:.3g} / {mm:.3g}{star}':>{w}}")
+            rec["methods"][m.name] = {"rot_err_deg": rot, "trans_err_mm": mm, "converged": conv,
+                                      "runs": len(rs)}
+        summary.append(rec)
+        print(f"{name:<16}{f'{r0:.1f} / {t0:.0f}':>14}" + "".join(cells))
+    if args.repeats > 1:
+        print(f"(medians over {args.repeats} samplings per pair; * all converged, ~ some)")
+    png = plot_scans(summary, methods, out / "scans_bunny.png",
+                     f"Stanford Bunny range scans, every ordered pair (N = {args.num_points}, "
+                     f"max {args.max_iter} iterations)")
+    (out / "scans_bunny.json").write_text(json.dumps(
+        {"model": desc, "num_points": args.num_points, "max_iter": args.max_iter, "xtol": args.xtol,
+         "repeats": args.repeats, "seed": args.seed, "pairs": summary}, indent=1))
+    print(f"wrote {csv_path}, {png} and {out / 'scans_bunny.json'}")
     return 0

@@ -184,3 +184,36 @@ def _save(fig, path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_scans(summary: list[dict], methods: list, path: str | os.PathLike, title: str) -> Path:
+    """Grouped bars per scan pair: rotation error (top) and translation error in mm (bottom),
+    one bar per method; hatched where the method did not converge. ``summary``: the per-pair
+    records of ``pnlk eval scans``."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, 1, figsize=(11, 8), sharex=True)
+    x = np.arange(len(summary))
+    width = 0.8 / max(len(methods) + 1, 1)
+    for ax, key, unit, start in ((axes[0], "rot_err_deg", "rotation error [deg]", "gt_angle_deg"),
+                                 (axes[1], "trans_err_mm", "translation error [mm]", "initial_trans_mm")):
+        ax.bar(x - 0.4 + width / 2, [r[start] for r in summary], width, color="0.8",
+               label="before registration")
+        for i, m in enumerate(methods):
+            vals = [max(r["methods"][m.name][key], FLOOR["rot"]) for r in summary]
+            conv = [r["methods"][m.name]["converged"] == r["methods"][m.name]["runs"] for r in summary]
+            st = _style(i, m.name)
+            bars = ax.bar(x - 0.4 + (i + 1.5) * width, vals, width, color=st["color"], label=m.label)
+            for b, c in zip(bars, conv):
+                if not c:
+                    b.set_hatch("//")
+                    b.set_edgecolor("0.2")
+        ax.set_yscale("log")
+        ax.set_ylabel(unit)
+        ax.grid(True, axis="y", which="both", alpha=0.3)
+    axes[1].set_xticks(x, [r["pair"] for r in summary], fontsize=9)
+    axes[1].set_xlabel("source scan -> template scan (hatched: not converged within the iterations)")
+    axes[0].legend(fontsize=8, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.02 - 1.25),
+                   frameon=False)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.97))
+    return _save(fig, path)

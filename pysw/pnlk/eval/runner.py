@@ -24,10 +24,11 @@ from ..registration import DEFAULT_MAX_ITER, PointNetLK, icp
 from .pairs import EvalPair
 
 #: CSV columns, in order (angle_deg is the perturbation angle theta in degrees; trans_err is
-#: in unit-cube units; time_* in seconds; core_cycles only for the rtl backend).
+#: in unit-cube units; time_* in seconds; core_cycles only for the rtl backend; protocol and
+#: repeat say how the pair was made, pnlk.eval.pairs).
 COLUMNS = ("split", "class", "sample", "points_from", "angle_deg", "method", "rot_err_deg",
            "trans_err", "iterations", "converged", "extractor_calls", "time_s",
-           "time_features_s", "time_other_s", "core_cycles")
+           "time_features_s", "time_other_s", "core_cycles", "protocol", "repeat")
 
 
 @dataclass(frozen=True)
@@ -103,7 +104,8 @@ def read_csv(path: str | os.PathLike) -> list[dict]:
                 out.append({**r, "angle_deg": float(r["angle_deg"]),
                             "rot_err_deg": float(r["rot_err_deg"]), "trans_err": float(r["trans_err"]),
                             "iterations": int(r["iterations"]), "converged": r["converged"] == "true",
-                            "time_s": float(r["time_s"])})
+                            "time_s": float(r["time_s"]), "protocol": r.get("protocol") or "same",
+                            "repeat": int(r.get("repeat") or 0)})
             except (KeyError, ValueError) as e:
                 raise InputError(f"{path}: not a pnlk eval CSV ({e})") from None
     return out
@@ -217,7 +219,8 @@ class Runner:
                 "trans_err": trans, "iterations": res.iterations, "converged": res.converged,
                 "extractor_calls": res.extractor_calls, "time_s": res.time_s,
                 "time_features_s": res.time_features_s, "time_other_s": res.time_other_s,
-                "core_cycles": cycles, "_transform": res.transform}
+                "core_cycles": cycles, "protocol": pair.protocol, "repeat": pair.repeat,
+                "_transform": res.transform}
 
 
 def run_all(pairs: list[EvalPair], runner: Runner, split: str = "",
@@ -244,7 +247,8 @@ def run_all(pairs: list[EvalPair], runner: Runner, split: str = "",
         # the time left, from each method's own mean time (the rtl backend is ~100x slower)
         eta = sum(left[k] * s_ / n for k, (s_, n) in spent.items() if n)
         el = time.perf_counter() - t0
-        log(f"[{i:{len(str(len(todo)))}d}/{len(todo)}] {pair.sample.name:<16} theta {pair.angle:5.1f}: "
+        name = pair.sample.name + (f" #{pair.repeat}" if pair.repeat else "")
+        log(f"[{i:{len(str(len(todo)))}d}/{len(todo)}] {name:<16} theta {pair.angle:5.1f}: "
             f"rot err [deg] {' | '.join(cells)}  (elapsed {_fmt(el)}, ETA {_fmt(eta)})")
     return rows
 
@@ -276,8 +280,8 @@ def _cell(v) -> str:
 
 
 def summarize(rows: list[dict], key: str = "angle_deg") -> dict[tuple[str, float], dict]:
-    """Per (method, key value): count, median/mean rotation and translation error, the share
-    below 1 degree, mean iterations and mean time."""
+    """Per (method, key value): count, median/mean rotation and translation error, the shares
+    below 1 and 2 degrees, mean iterations and mean time."""
     groups: dict[tuple[str, float], list[dict]] = {}
     for r in rows:
         groups.setdefault((r["method"], r[key]), []).append(r)
@@ -287,7 +291,7 @@ def summarize(rows: list[dict], key: str = "angle_deg") -> dict[tuple[str, float
         tr = np.array([r["trans_err"] for r in rs])
         out[k] = {"n": len(rs), "rot_median": float(np.median(rot)), "rot_mean": float(rot.mean()),
                   "trans_median": float(np.median(tr)), "trans_mean": float(tr.mean()),
-                  "ok_1deg": float(np.mean(rot < 1.0)),
+                  "ok_1deg": float(np.mean(rot < 1.0)), "ok_2deg": float(np.mean(rot < 2.0)),
                   "iterations": float(np.mean([r["iterations"] for r in rs])),
                   "time_s": float(np.mean([r["time_s"] for r in rs]))}
     return out
@@ -295,9 +299,11 @@ def summarize(rows: list[dict], key: str = "angle_deg") -> dict[tuple[str, float
 
 def compare_transforms(rows: list[dict], a: str, b: str) -> dict | None:
     """Where methods ``a`` and ``b`` ran on the same pairs: how far apart their results are."""
-    idx = {(r["sample"], r["angle_deg"]): r for r in rows if r["method"] == a}
-    both = [(idx[(r["sample"], r["angle_deg"])], r) for r in rows
-            if r["method"] == b and (r["sample"], r["angle_deg"]) in idx]
+    def key(r):
+        return r["sample"], r["angle_deg"], r.get("repeat", 0)
+
+    idx = {key(r): r for r in rows if r["method"] == a}
+    both = [(idx[key(r)], r) for r in rows if r["method"] == b and key(r) in idx]
     if not both:
         return None
     d_rot = [abs(x["rot_err_deg"] - y["rot_err_deg"]) for x, y in both]
