@@ -8,7 +8,7 @@ PNLK     := $(VENV)/bin/pnlk
 STAMP    := $(VENV)/.installed
 PYTEST_ARGS ?=
 
-.PHONY: help venv demo test test-quick sim lint regmap bench train eval clean
+.PHONY: help venv demo test test-quick sim lint regmap bench train train-base eval eval-real clean
 CONFIG   ?= paper-w32
 
 help:
@@ -19,8 +19,9 @@ help:
 	@echo "make lint        verilator --lint-only -Wall on the RTL"
 	@echo "make regmap      regenerate rtl/hls/docs files from pysw/pnlk/hw/regmap.json"
 	@echo "make bench       print the benchmarks (registration time and extractor calls vs N)"
-	@echo "make train       train the default model on the CPU (~45 min) into pysw/pnlk/data/"
+	@echo "make train       train the default model on the CPU (two runs, docs/training.md) into pysw/pnlk/data/"
 	@echo "make eval        reproduce the paper's figures into docs/figures (~45 min)"
+	@echo "make eval-real   accuracy on realistic inputs (resampled, noisy, partial, bunny scans)"
 
 venv: $(STAMP)
 
@@ -68,12 +69,27 @@ regmap: $(STAMP)
 bench: $(STAMP)
 	$(PNLK) bench registration
 
-# The packaged default model (docs/training.md): both stages on the CPU, about 45 minutes on
-# 2 cores; checkpoints in build/train (continue an interrupted run with TRAIN_ARGS=--resume).
+# The packaged default model (docs/training.md), in two runs on the CPU (a GPU is optional:
+# TRAIN_ARGS=--device=cuda):
+# 1. train-base: classifier pre-training, then PointNetLK fine-tuning on pairs whose source is the
+#    template's own points (PointNetLK's protocol, the previous default model; about 45 min on 2
+#    quiet cores) into build/train-base;
+# 2. train: PointNetLK fine-tuning from that base on realistic pairs (independently resampled
+#    sources with noise, outliers and partial views), into build/train, exported into pysw/pnlk/data.
+# Continue an interrupted run with TRAIN_ARGS=--resume (TRAIN_BASE_ARGS=--resume for run 1).
 TRAIN_ARGS ?=
+TRAIN_BASE_ARGS ?=
+BASE_MODEL := build/train-base/final.npz
+train-base: $(STAMP)
+	$(PNLK) train --out build/train-base --resample 0 --noise 0 --outliers 0 --partial 0 \
+	  --loss squared --export $(BASE_MODEL) $(TRAIN_BASE_ARGS)
+	@mkdir -p docs/figures && cp build/train-base/loss.png docs/figures/training_loss.png
+
 train: $(STAMP)
-	$(PNLK) train --out build/train --export pysw/pnlk/data/pointnetlk_default.npz $(TRAIN_ARGS)
-	@mkdir -p docs/figures && cp build/train/loss.png docs/figures/training_loss.png
+	@test -f $(BASE_MODEL) || $(MAKE) train-base
+	$(PNLK) train --out build/train --init $(BASE_MODEL) --cls-epochs 0 --lk-epochs 3 --lk-lr 3e-4 \
+	  --export pysw/pnlk/data/pointnetlk_default.npz $(TRAIN_ARGS)
+	@mkdir -p docs/figures && cp build/train/loss.png docs/figures/training_loss_real.png
 
 # The paper's figures and the tables of docs/results.md, written to docs/figures: accuracy on the
 # unseen and the seen class half (with the rtl backend on a subset), the word-width sweep and
@@ -85,6 +101,16 @@ eval: $(STAMP)
 	$(PNLK) eval accuracy --split seen --samples 8 --out-dir $(FIGURES) $(EVAL_ARGS)
 	$(PNLK) eval quant --split unseen --samples 6 --out-dir $(FIGURES)
 	$(PNLK) bench time --rtl --out-dir $(FIGURES)
+
+# Realistic inputs (docs/results.md): the source an independent sample of the shape, then with
+# noise and outliers, then a one-sided partial view, on the unseen half with 3 pairs per shape
+# and angle (rtl on one shape at two angles), and the Stanford Bunny scan pairs.
+REAL_ARGS ?= --repeats 3 --methods float,fixed32,icp,icp-centered --rtl --rtl-pairs 1 --rtl-angles 10,45
+eval-real: $(STAMP)
+	$(PNLK) eval accuracy --protocol resampled --out-dir $(FIGURES) $(REAL_ARGS) $(EVAL_ARGS)
+	$(PNLK) eval accuracy --protocol noisy --out-dir $(FIGURES) $(REAL_ARGS) $(EVAL_ARGS)
+	$(PNLK) eval accuracy --protocol partial --out-dir $(FIGURES) $(REAL_ARGS) $(EVAL_ARGS)
+	$(PNLK) eval scans --repeats 5 --out-dir $(FIGURES)
 
 clean:
 	rm -rf build sim_build .pytest_cache

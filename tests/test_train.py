@@ -198,3 +198,63 @@ def test_register_without_weights_uses_default_model(tmp_path, data_dir):
     print(f"\nmonitor_0001 (half2), 30 deg, default model: rot err {out['rot_err_deg']:.4f} deg, "
           f"trans err {out['trans_err']:.2e}, {out['iterations']} iterations")
     assert out["rot_err_deg"] < 1.0 and out["trans_err"] < 0.01
+
+
+def test_training_pairs_resampled_noisy_partial(data_dir):
+    """Stage-2 pairs: without augmentation the source is the template (the old stream, drawn as
+    batch() draws it); resampled sources are disjoint samples of the same shape in the same
+    frame; partial ones keep one side; noise and outliers move points."""
+    from pnlk.train.data import PairAugment, TrainingShapes, load_modelnet_half
+
+    shapes = TrainingShapes(128, load_modelnet_half(data_dir, "half1"), 0.5, 0.15, seed=3)
+    t, s = shapes.pair_batch(6, (1, 0, 0), PairAugment())
+    np.testing.assert_array_equal(t, s)
+    np.testing.assert_array_equal(t, shapes.batch(6, (1, 0, 0))[0].astype(np.float64))
+
+    t, s = shapes.pair_batch(6, (1, 0, 1), PairAugment(resample=1.0))
+    for a, b in zip(t, s):
+        assert not (a[:, None, :] == b[None]).all(-1).any()      # no shared point
+        # the same frame: one unit-cube normalisation for both (the pool's)
+        lo, hi = np.minimum(a.min(0), b.min(0)), np.maximum(a.max(0), b.max(0))
+        assert (hi - lo).max() == pytest.approx(1.0)
+    np.testing.assert_array_equal(s, shapes.pair_batch(6, (1, 0, 1), PairAugment(resample=1.0))[1])
+
+    t, s = shapes.pair_batch(4, (1, 0, 2), PairAugment(resample=1.0, partial=1.0, keep_min=0.5))
+    assert s.shape == t.shape
+    n, s2 = shapes.pair_batch(4, (1, 0, 2), PairAugment(resample=1.0, partial=1.0, keep_min=0.5,
+                                                          noise=0.01, outliers=0.1))
+    np.testing.assert_array_equal(n, t)                        # the noise draws come after
+    assert np.all(np.any(s2 != s, axis=2))
+    with pytest.raises(Exception, match="partial must be in"):
+        PairAugment(partial=1.5)
+
+
+def test_train_from_init_weights_with_realistic_pairs(tmp_path, data_dir, pnlk_here):
+    """--init continues from a weights file (stage 2 alone here) on augmented pairs; the
+    options are recorded and a file of other widths is refused."""
+    init = random_weights(DEFAULT_WIDTHS, seed=1).save(tmp_path / "init.npz")
+    r = pnlk_here("train", "--out", tmp_path / "ft", "--init", init, *tiny(cls_epochs=0, lk_epochs=1),
+                  "--resample", "1", "--noise", "0.02", "--outliers", "0.05", "--partial", "0.5")
+    assert f"from {init}" in r.stdout and "lk pairs: 100% resampled sources, 50% partial" in r.stdout
+    w = load_weights(tmp_path / "ft" / "model.npz")
+    assert w.meta["config"]["init"] == str(init) and w.meta["config"]["partial"] == 0.5
+    assert w.meta["hardware"]["device"] == "cpu"
+    ref = load_weights(init)
+    assert not np.array_equal(w.layers[0].weight, ref.layers[0].weight)       # it trained
+    np.testing.assert_array_equal(w.layers[0].bn_mean,                         # BN frozen in lk
+                                  ref.layers[0].bn_mean.astype(np.float32))
+    small = random_weights((3, 16, 32), seed=1).save(tmp_path / "small.npz")
+    assert_clean_error(pnlk_here("train", "--out", tmp_path / "x", "--init", small, *tiny(),
+                                 check=False), "widths 3-16-32 are not")
+
+
+def test_train_options_bad_input(tmp_path, pnlk_here):
+    for opts, msg in ((("--noise", "-1"), "noise sigma must be"),
+                      (("--partial", "2"), "partial must be in"),
+                      (("--keep-min", "0"), "keep-min must be in"),
+                      (("--resample", "nan"), "resample must be in"),
+                      (("--device", "tpu"), "device must be cpu, cuda")):
+        assert_clean_error(pnlk_here("train", "--out", tmp_path / "o", *opts, *tiny(), check=False), msg)
+    if not torch.cuda.is_available():
+        assert_clean_error(pnlk_here("train", "--out", tmp_path / "o", "--device", "cuda", *tiny(),
+                                     check=False), "sees no CUDA GPU")

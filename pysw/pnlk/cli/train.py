@@ -45,10 +45,28 @@ def add_parser(sub) -> None:
     g.add_argument("--lk-iters", type=int, default=d.lk_iters, help=f"LK passes per pair (default {d.lk_iters})")
     g.add_argument("--max-twist", type=float, default=d.max_twist,
                    help=f"twists have norm U[0, MAX) (default {d.max_twist}, as PointNetLK)")
+    g.add_argument("--resample", type=float, default=d.resample, metavar="P",
+                   help="share of pairs whose source is an independent sample of the template's "
+                        f"shape, not its own points (default {d.resample:g})")
+    g.add_argument("--noise", type=float, default=d.noise, metavar="S",
+                   help=f"source noise: sigma per axis drawn from U[0, S) per pair (default {d.noise:g})")
+    g.add_argument("--outliers", type=float, default=d.outliers, metavar="R",
+                   help=f"share of source points made outliers, U[0, R) per pair (default {d.outliers:g})")
+    g.add_argument("--partial", type=float, default=d.partial, metavar="P",
+                   help=f"share of pairs whose source is a one-sided partial view (default {d.partial:g})")
+    g.add_argument("--keep-min", type=float, default=d.keep_min, metavar="F",
+                   help=f"a partial view keeps U[F, 1) of the surface (default {d.keep_min:g})")
+    g.add_argument("--loss", choices=("squared", "norm"), default=d.loss,
+                   help="per pair ||T_gt^-1 T_est - I||_F^2 (squared, PointNetLK's) or its square "
+                        f"root (norm: small residuals weigh more) (default {d.loss})")
     g.add_argument("--feature-weight", type=float, default=d.feature_weight,
                    help=f"weight of the final feature residual in the loss (default {d.feature_weight})")
     p.add_argument("--val-size", type=int, default=d.val_size, help=f"validation pairs (default {d.val_size})")
     p.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's choice)")
+    p.add_argument("--device", default=d.device,
+                   help=f"torch device: cpu, cuda, cuda:N or auto (default {d.device}; a GPU is optional)")
+    p.add_argument("--init", metavar="FILE.npz", default=None,
+                   help="start from these weights (same widths) instead of a random network")
     p.add_argument("--log-every", type=int, default=d.log_every, help=f"steps between progress lines (default {d.log_every})")
     p.set_defaults(func=run)
 
@@ -84,8 +102,10 @@ def run(args) -> int:
         cls_epochs=args.cls_epochs, cls_steps=args.cls_steps, cls_batch=args.cls_batch,
         cls_lr=args.cls_lr, lk_epochs=args.lk_epochs, lk_steps=args.lk_steps,
         lk_batch=args.lk_batch, lk_lr=args.lk_lr, lk_iters=args.lk_iters,
-        max_twist=args.max_twist, feature_weight=args.feature_weight, val_size=args.val_size,
-        threads=args.threads, log_every=args.log_every)
+        max_twist=args.max_twist, resample=args.resample, noise=args.noise,
+        outliers=args.outliers, partial=args.partial, keep_min=args.keep_min, loss=args.loss,
+        feature_weight=args.feature_weight, val_size=args.val_size, threads=args.threads,
+        device=args.device, init=args.init, log_every=args.log_every)
 
     def log(line: str) -> None:
         print(line, flush=True)

@@ -1,4 +1,6 @@
-"""Training clouds: seeded synthetic shapes plus the ModelNet40 samples of the training class half.
+"""Training clouds: seeded synthetic shapes plus the ModelNet40 samples of the training class half,
+and the registration pairs made from them (the source an independent sample of the template's
+shape, with sensor noise, outliers and partial views: :class:`PairAugment`).
 
 Every batch is drawn from a seed key (seed, stage, epoch, step), so a run is reproducible and a
 resumed run sees exactly the batches it would have seen. numpy only.
@@ -16,6 +18,8 @@ from .. import paths
 from ..data import (SHAPES, ModelNet40, normalize_unit_cube, read_cloud, read_mesh, resample,
                     sample_surface, synthetic_shape)
 from ..data.modelnet import class_half
+from ..data.views import (add_noise, add_outliers, check_fraction, check_sigma, partial_view,
+                          pool_size, view_direction)
 from ..errors import InputError
 from ..geometry import exp_se3
 
@@ -62,6 +66,36 @@ def load_modelnet_half(data_dir: str | os.PathLike | None, half: str) -> list[_S
             shapes.append(_Shape(normalize_unit_cube(pts), faces, classes.index(c),
                                  f"{layout}/{path.stem}"))
     return shapes
+
+
+@dataclass(frozen=True)
+class PairAugment:
+    """How the source of a training pair differs from its template (``pnlk train`` options).
+
+    Per pair: with probability ``resample`` the source is an independent sample of the
+    template's shape (else the template's own points); with probability ``partial`` it keeps
+    only the share U[``keep_min``, 1) of the surface that faces a random viewing direction
+    (:func:`pnlk.data.views.partial_view`); Gaussian noise of a standard deviation drawn from
+    U[0, ``noise``) and a share U[0, ``outliers``) of outliers are added. All zero: the source
+    is the template's points, as in PointNetLK's training.
+    """
+
+    resample: float = 0.0
+    noise: float = 0.0
+    outliers: float = 0.0
+    partial: float = 0.0
+    keep_min: float = 0.7
+
+    def __post_init__(self):
+        check_fraction(self.resample, "resample")
+        check_sigma(self.noise)
+        check_fraction(self.outliers, "outliers")
+        check_fraction(self.partial, "partial")
+        check_fraction(self.keep_min, "keep-min", low_open=True)
+
+    @property
+    def active(self) -> bool:
+        return bool(self.resample or self.noise or self.outliers or self.partial)
 
 
 class TrainingShapes:
@@ -114,6 +148,55 @@ class TrainingShapes:
         pts, labels = zip(*(self._one(rng) for _ in range(size)))
         return np.stack(pts).astype(np.float32), np.array(labels, dtype=np.int64)
 
+    def _surface(self, rng: np.random.Generator, m: int) -> np.ndarray:
+        """``m`` independent surface samples of one random shape (before stretching)."""
+        if self.modelnet and rng.random() < self.modelnet_fraction:
+            s = self.modelnet[int(rng.integers(len(self.modelnet)))]
+            if s.faces is not None and len(s.faces):
+                return sample_surface(s.points, s.faces, m, seed=rng)
+            return resample(s.points, m, seed=rng)
+        k = int(rng.integers(len(SHAPES)))
+        return synthetic_shape(SHAPES[k], m, seed=rng, normalize=False)
+
+    def _pair(self, rng: np.random.Generator, aug: PairAugment) -> tuple[np.ndarray, np.ndarray]:
+        n = self.num_points
+        resampled = rng.random() < aug.resample
+        partial = rng.random() < aug.partial
+        keep = rng.uniform(aug.keep_min, 1.0) if partial else 1.0
+        if resampled:
+            m = pool_size(n, keep) if partial else n
+            pool = self._surface(rng, n + m)
+            if self.stretch > 0:
+                pool = pool * rng.uniform(1.0 - self.stretch, 1.0 + self.stretch, 3)
+            pool = normalize_unit_cube(pool)           # one frame for template and source
+            pool = pool[rng.permutation(len(pool))]    # two disjoint, independent samples
+            tmpl, src = pool[:n], pool[n:]
+        else:
+            tmpl, _ = self._one(rng)
+            src = tmpl
+        if partial:
+            src = partial_view(src, max(int(round(keep * len(src))), 8) if not resampled else n,
+                               view_direction(rng))
+            if len(src) < n:                           # same points: back to N, with repeats
+                src = resample(src, n, seed=rng)
+        if aug.noise > 0:
+            src = add_noise(src, rng.uniform(0.0, aug.noise), rng)
+        if aug.outliers > 0:
+            src = add_outliers(src, rng.uniform(0.0, aug.outliers), rng)
+        return tmpl, src
+
+    def pair_batch(self, size: int, key: tuple[int, ...], aug: PairAugment
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """Templates (B, N, 3) and their sources (B, N, 3), both float64 in the template's frame
+        (not yet moved), drawn from seed ``key``. Without augmentation the sources are the
+        templates, drawn exactly as :meth:`batch` draws them."""
+        if not aug.active:
+            tmpl, _ = self.batch(size, key)
+            return tmpl.astype(np.float64), tmpl.astype(np.float64)
+        rng = np.random.default_rng([self.seed, *key])
+        tmpl, src = zip(*(self._pair(rng, aug) for _ in range(size)))
+        return np.stack(tmpl), np.stack(src)
+
 
 def random_twists(size: int, max_norm: float, rng: np.random.Generator) -> np.ndarray:
     """Twists (B, 6) as in PointNetLK's training: a random direction, norm U[0, max_norm)."""
@@ -122,10 +205,12 @@ def random_twists(size: int, max_norm: float, rng: np.random.Generator) -> np.nd
     return x * rng.uniform(0.0, max_norm, (size, 1))
 
 
-def perturbed_pairs(templates: np.ndarray, twists: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Sources exp(xi) T (B, N, 3) float32 and the ground truths ``T_src_to_tmpl`` (B, 4, 4)."""
+def perturbed_pairs(clouds: np.ndarray, twists: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sources exp(xi) C (B, N, 3) float32 of clouds C in the template frame (the templates
+    themselves, or their sources from :meth:`TrainingShapes.pair_batch`), and the ground truths
+    ``T_src_to_tmpl`` (B, 4, 4)."""
     G = exp_se3(twists)                                        # template -> source
-    src = np.einsum("bij,bnj->bni", G[:, :3, :3], templates) + G[:, None, :3, 3]
+    src = np.einsum("bij,bnj->bni", G[:, :3, :3], clouds) + G[:, None, :3, 3]
     Rt = np.swapaxes(G[:, :3, :3], 1, 2)
     T_gt = np.zeros_like(G)
     T_gt[:, :3, :3] = Rt

@@ -109,11 +109,22 @@ def pointnetlk(net, template: torch.Tensor, source: torch.Tensor, iterations: in
     return T, r
 
 
-def transform_loss(T_est: torch.Tensor, T_gt: torch.Tensor) -> torch.Tensor:
-    """Per-pair ||T_gt^-1 T_est - I||_F^2, (B,): 0 when the estimate is exact."""
+LOSSES = ("squared", "norm")
+
+
+def transform_loss(T_est: torch.Tensor, T_gt: torch.Tensor, kind: str = "squared") -> torch.Tensor:
+    """Per-pair ||T_gt^-1 T_est - I||_F^2 (``squared``, PointNetLK's loss) or its square root
+    (``norm``), (B,): 0 when the estimate is exact. The squared loss of a rotation error e is
+    about 2 e^2, so a batch's loss is all in its few large errors; ``norm`` (about sqrt(2) e)
+    weighs a 1 degree residual as much as a step of 1 degree towards a far pose."""
     E = invert_rigid(T_gt) @ T_est
     eye = torch.eye(4, dtype=E.dtype, device=E.device)
-    return ((E - eye) ** 2).sum(dim=(1, 2))
+    sq = ((E - eye) ** 2).sum(dim=(1, 2))
+    if kind == "squared":
+        return sq
+    if kind == "norm":
+        return torch.sqrt(sq + 1e-12)          # finite gradient at an exact estimate
+    raise ValueError(f"loss must be one of {LOSSES}, got {kind!r}")
 
 
 def rotation_error_deg(T_est: torch.Tensor, T_gt: torch.Tensor) -> torch.Tensor:

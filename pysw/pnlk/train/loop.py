@@ -6,6 +6,9 @@
    (:mod:`pnlk.train.lk_torch`) on random twists of norm below ``max_twist``, with the loss
    ||T_gt^-1 T_est - I||_F^2 (plus, optionally, the final feature residual). BatchNorm is frozen
    here (eval mode): the features the LK iteration sees are the ones registration will use.
+   The source of a pair is an independent sample of the template's shape, with noise, outliers
+   and partial views, as the ``resample``, ``noise``, ``outliers``, ``partial`` and ``keep_min``
+   settings say (:class:`pnlk.train.data.PairAugment`).
 
 Every epoch ends with a validation, a checkpoint (``checkpoint.pt``, for ``--resume``), the
 current weights (``model.npz``), ``history.json`` and the loss plot ``loss.png``.
@@ -32,7 +35,9 @@ STAGES = ("cls", "lk")
 #: Config fields that fix the stream of batches; a resumed run must keep them.
 _STREAM_FIELDS = ("seed", "num_points", "widths", "half", "modelnet_fraction", "stretch",
                   "cls_steps", "cls_batch", "lk_steps", "lk_batch", "lk_iters", "max_twist",
-                  "delta", "val_size")
+                  "delta", "val_size", "resample", "noise", "outliers", "partial", "keep_min")
+#: What a checkpoint written before a setting existed did (for --resume of such a run).
+_LEGACY = {"resample": 0.0, "noise": 0.0, "outliers": 0.0, "partial": 0.0, "keep_min": 0.7}
 #: Seed-key prefixes: one per stream, so no two streams share random numbers.
 _KEY_CLS, _KEY_LK, _KEY_TWIST, _KEY_VAL = 0, 1, 2, 9
 
@@ -60,11 +65,19 @@ class TrainConfig:
     lk_iters: int = 5
     max_twist: float = 0.8
     delta: float = 1e-2
+    resample: float = 1.0
+    noise: float = 0.01
+    outliers: float = 0.02
+    partial: float = 0.1
+    keep_min: float = 0.7
+    loss: str = "norm"
     feature_weight: float = 0.0
     grad_clip: float = 1.0
     val_size: int = 32
     val_iters: int = 10
     threads: int | None = None
+    device: str = "cpu"
+    init: str | None = None
     log_every: int = 25
 
     def validate(self) -> None:
@@ -97,6 +110,15 @@ class TrainConfig:
             raise InputError(f"threads must be a positive integer, got {self.threads}")
         if self.half not in ("half1", "half2"):
             raise InputError(f"half must be 'half1' or 'half2', got {self.half!r}")
+        if self.loss not in ("squared", "norm"):
+            raise InputError(f"loss must be 'squared' or 'norm', got {self.loss!r}")
+        self.augment()                 # checks resample, noise, outliers, partial, keep-min
+
+    def augment(self):
+        """The pair settings of stage 2 as a :class:`pnlk.train.data.PairAugment`."""
+        from .data import PairAugment
+
+        return PairAugment(self.resample, self.noise, self.outliers, self.partial, self.keep_min)
 
     def epochs(self, stage: str) -> int:
         return self.cls_epochs if stage == "cls" else self.lk_epochs
@@ -134,6 +156,36 @@ def _lr(base: float, t: int, total: int) -> float:
     return base * (0.05 + 0.95 * 0.5 * (1.0 + math.cos(math.pi * min(t, total) / max(total, 1))))
 
 
+def _device(torch, name: str):
+    """The torch device of ``--device``: cpu, cuda, cuda:N or auto (cuda where there is one)."""
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    try:
+        dev = torch.device(name)
+    except (RuntimeError, ValueError):
+        raise InputError(f"device must be cpu, cuda, cuda:N or auto, got {name!r}") from None
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            raise InputError(f"device {name!r}: torch {torch.__version__} sees no CUDA GPU "
+                             "(a CPU build, or no driver); use --device cpu")
+        if dev.index is not None and dev.index >= torch.cuda.device_count():
+            raise InputError(f"device {name!r}: only {torch.cuda.device_count()} CUDA device(s)")
+    elif dev.type != "cpu":
+        raise InputError(f"device must be cpu, cuda, cuda:N or auto, got {name!r}")
+    return dev
+
+
+def _init_net(PointNet, cfg: "TrainConfig"):
+    """The feature network of ``cfg.init`` (a weights .npz), to continue training from."""
+    from ..model import load_weights
+
+    w = load_weights(cfg.init)
+    if tuple(w.widths) != tuple(cfg.widths):
+        raise InputError(f"--init {cfg.init}: widths {'-'.join(map(str, w.widths))} are not "
+                         f"{'-'.join(map(str, cfg.widths))}")
+    return PointNet.from_weights(w)
+
+
 def hardware() -> dict:
     """Where the run happened, for the record."""
     import torch
@@ -165,6 +217,7 @@ class Trainer:
         self.cfg = cfg
         self.log = log
         self.out = Path(cfg.out)
+        self.device = _device(torch, cfg.device)
         if cfg.threads:
             torch.set_num_threads(cfg.threads)
         torch.manual_seed(cfg.seed)
@@ -172,11 +225,16 @@ class Trainer:
         self.modelnet_names = [s.name for s in modelnet]
         self.shapes = TrainingShapes(cfg.num_points, modelnet, cfg.modelnet_fraction,
                                      cfg.stretch, cfg.seed)
+        self.augment = cfg.augment()
         self.net = PointNet(cfg.widths)
+        if cfg.init is not None:
+            self.net = _init_net(PointNet, cfg)
         k = self.net.widths[-1]
         nn = torch.nn
         self.head = nn.Sequential(nn.Linear(k, 256), nn.BatchNorm1d(256), nn.ReLU(),
                                   nn.Dropout(0.3), nn.Linear(256, self.shapes.num_classes))
+        self.net.to(self.device)
+        self.head.to(self.device)
         self.opt = None
         self.stage_index = 0
         self.epoch = 0               # next epoch to run within the current stage
@@ -213,12 +271,12 @@ class Trainer:
         if not path.is_file():
             raise InputError(f"nothing to resume: no checkpoint at {path} (run without --resume)")
         try:
-            state = self.torch.load(path, map_location="cpu", weights_only=False)
+            state = self.torch.load(path, map_location=self.device, weights_only=False)
         except Exception as e:
             raise InputError(f"{path}: not a readable checkpoint ({type(e).__name__}: {e})") from None
         if not isinstance(state, dict) or state.get("format") != "pnlk-train-checkpoint-1":
             raise InputError(f"{path}: not a pnlk training checkpoint")
-        old = state["config"]
+        old = {**_LEGACY, **state["config"]}
         now = self.cfg.to_dict()
         diff = [f"{k}: {old.get(k)!r} -> {now[k]!r}" for k in _STREAM_FIELDS if old.get(k) != now[k]]
         if diff:
@@ -230,7 +288,7 @@ class Trainer:
         self.elapsed = float(state["elapsed"])
         self.history = state["history"]
         self.skipped = int(state.get("skipped", 0))
-        self.torch.set_rng_state(state["torch_rng"])
+        self.torch.set_rng_state(state["torch_rng"].cpu())
         if state["opt"] is not None and self.stage_index < len(STAGES):
             self.opt = self._make_opt(STAGES[self.stage_index])
             self.opt.load_state_dict(state["opt"])
@@ -241,8 +299,8 @@ class Trainer:
         pts, labels = self.shapes.batch(cfg.cls_batch, (_KEY_CLS, epoch, step))
         self.net.train()
         self.head.train()
-        logits = self.head(self.net(torch.from_numpy(pts)))
-        y = torch.from_numpy(labels)
+        logits = self.head(self.net(torch.from_numpy(pts).to(self.device)))
+        y = torch.from_numpy(labels).to(self.device)
         loss = torch.nn.functional.cross_entropy(logits, y)
         self.opt.zero_grad()
         loss.backward()
@@ -252,20 +310,21 @@ class Trainer:
     def _lk_batch(self, size: int, key: tuple[int, ...], twists: np.ndarray | None = None):
         from .data import perturbed_pairs, random_twists
 
-        tmpl, _ = self.shapes.batch(size, (_KEY_LK, *key))
+        tmpl, cloud = self.shapes.pair_batch(size, (_KEY_LK, *key), self.augment)
         if twists is None:
             twists = random_twists(size, self.cfg.max_twist,
                                    np.random.default_rng([self.cfg.seed, _KEY_TWIST, *key]))
-        src, T_gt = perturbed_pairs(tmpl.astype(np.float64), twists)
-        t = self.torch
-        return t.from_numpy(tmpl), t.from_numpy(src), t.from_numpy(T_gt.astype(np.float32))
+        src, T_gt = perturbed_pairs(cloud, twists)
+        t, dev = self.torch, self.device
+        return (t.from_numpy(tmpl.astype(np.float32)).to(dev), t.from_numpy(src).to(dev),
+                t.from_numpy(T_gt.astype(np.float32)).to(dev))
 
     def _lk_loss(self, tmpl, src, T_gt, iterations: int):
         from .lk_torch import pointnetlk, rotation_error_deg, transform_loss
 
         cfg = self.cfg
         T, r = pointnetlk(self.net, tmpl, src, iterations, cfg.delta, residual=cfg.feature_weight > 0)
-        per_pair = transform_loss(T, T_gt)
+        per_pair = transform_loss(T, T_gt, cfg.loss)
         loss = per_pair.mean()
         if r is not None:
             loss = loss + cfg.feature_weight * (r ** 2).mean()
@@ -294,8 +353,8 @@ class Trainer:
         with torch.no_grad():
             if stage == "cls":
                 pts, labels = self.shapes.batch(2 * cfg.val_size, (_KEY_VAL, 0, 0))
-                logits = self.head(self.net(torch.from_numpy(pts)))
-                y = torch.from_numpy(labels)
+                logits = self.head(self.net(torch.from_numpy(pts).to(self.device)))
+                y = torch.from_numpy(labels).to(self.device)
                 return {"val_loss": float(torch.nn.functional.cross_entropy(logits, y)),
                         "val_acc": float((logits.argmax(1) == y).float().mean())}
             rng = np.random.default_rng([cfg.seed, _KEY_VAL, 1])
@@ -306,7 +365,8 @@ class Trainer:
             loss, per_pair, rot = self._lk_loss(tmpl, src, T_gt, cfg.val_iters)
             return {"val_loss": float(per_pair.median()), "val_loss_mean": float(loss),
                     "val_rot_med": float(rot.median()),
-                    "val_rot_ok": float((rot < 5.0).float().mean())}
+                    "val_rot_ok": float((rot < 5.0).float().mean()),
+                    "val_rot_2deg": float((rot < 2.0).float().mean())}
 
     # --- the run --------------------------------------------------------------------------
     def run(self, resume: bool = False, stop_after: int | None = None) -> TrainResult:
@@ -321,12 +381,20 @@ class Trainer:
                      if self.stage_index < len(STAGES) else "the end")
             self.log(f"resumed {self.checkpoint_path} at {where} ({_fmt_time(self.elapsed)} trained so far)")
         self.history["config"] = cfg.to_dict()
+        hw = hardware()
+        hw["device"] = str(self.device)
+        if self.device.type == "cuda":
+            hw["gpu"] = self.torch.cuda.get_device_name(self.device)
         session = {"started": time.strftime("%Y-%m-%d %H:%M:%S"), "resumed": resume,
-                   "hardware": hardware()}
+                   "hardware": hw}
         self.history["sessions"].append(session)
+        a = self.augment
         self.log(f"training {'-'.join(map(str, cfg.widths))} PointNet: {len(self.modelnet_names)} "
                  f"ModelNet40 {cfg.half} shapes + synthetic shapes, N = {cfg.num_points}; "
-                 f"torch {session['hardware']['torch']}, {session['hardware']['torch_threads']} thread(s)")
+                 f"torch {hw['torch']} on {hw.get('gpu', hw['device'])}, {hw['torch_threads']} thread(s)"
+                 + (f"; from {cfg.init}" if cfg.init else ""))
+        self.log(f"lk pairs: {100 * a.resample:g}% resampled sources, {100 * a.partial:g}% partial "
+                 f"(keep U[{a.keep_min:g}, 1)), noise sigma U[0, {a.noise:g}), outliers U[0, {a.outliers:g})")
         t_wall = time.perf_counter()
         for si in range(self.stage_index, len(STAGES)):
             stage = STAGES[si]
@@ -458,7 +526,8 @@ def plot_history(history: dict, path: Path, cfg: TrainConfig | None = None) -> P
         if stage == "cls":
             ax.set_ylabel("cross-entropy")
         else:
-            ax.set_ylabel(r"$\|T_{gt}^{-1} T_{est} - I\|_F^2$")
+            ax.set_ylabel(r"$\|T_{gt}^{-1} T_{est} - I\|_F$" if cfg is not None and cfg.loss == "norm"
+                          else r"$\|T_{gt}^{-1} T_{est} - I\|_F^2$")
             ax.set_yscale("log")
         if eps:
             ax2 = ax.twinx()
