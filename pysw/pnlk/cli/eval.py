@@ -34,7 +34,7 @@ def add_parser(sub) -> None:
                    help="also run PointNetLK on the rtl backend (W=32, Verilator), on the subset "
                         "--rtl-pairs x --rtl-angles; fails with a message if it cannot start")
     a.add_argument("--rtl-pairs", type=int, default=2, metavar="K",
-                   help="rtl: the first K samples (default 2)")
+                   help="rtl: the first K samples, first repeat only (default 2)")
     a.add_argument("--rtl-angles", default="10,30,50",
                    help="rtl: these angles, a subset of --angles (default 10,30,50)")
     a.add_argument("--replot", action="store_true",
@@ -221,7 +221,8 @@ def _replot_accuracy(args) -> int:
     methods = [method_from_name(n) for n in dict.fromkeys(r["method"] for r in rows)]
     title = _accuracy_title(args.split, len(meta["samples"]), meta["num_points"], meta["train_half"],
                             meta.get("protocol", "same"), meta.get("protocol_settings"))
-    png = plot_errors_vs_angle(summarize(rows), methods, out / f"{stem}.png", title)
+    png = plot_errors_vs_angle(summarize(rows), methods, out / f"{stem}.png", title,
+                               shares=meta.get("protocol", "same") != "same")
     print(f"redrew {png} from {out / (stem + '.csv')}")
     return 0
 
@@ -251,7 +252,7 @@ def run_accuracy(args) -> int:
         rtl = parse_method("rtl")
         methods.append(rtl)
         keep = {s.name for s in samples[:args.rtl_pairs]}
-        subsets[rtl.name] = lambda p: p.sample.name in keep and p.angle in rtl_angles
+        subsets[rtl.name] = lambda p: p.sample.name in keep and p.angle in rtl_angles and p.repeat == 0
     print(_describe(args, model, half, samples, angles))
     print(f"methods: {', '.join(m.key for m in methods)}"
           + (f" (rtl on {min(args.rtl_pairs, len(samples))} sample(s) x {len(rtl_angles)} angle(s))"
@@ -292,7 +293,8 @@ def run_accuracy(args) -> int:
     protocol = _protocol(args)
     title = _accuracy_title(args.split, len(samples), args.num_points, half, protocol.name,
                             protocol.settings())
-    png = plot_errors_vs_angle(summary, methods, out / f"{stem}.png", title)
+    png = plot_errors_vs_angle(summary, methods, out / f"{stem}.png", title,
+                               shares=protocol.name != "same")
     (out / f"{stem}.json").write_text(json.dumps(
         {"model": model, "split": args.split, "train_half": half, "samples": [s.name for s in samples],
          "angles": angles, "max_iter": args.max_iter, "xtol": args.xtol, "seed": args.seed,

@@ -48,14 +48,17 @@ def _style(i: int, name: str) -> dict:
 
 
 def plot_errors_vs_angle(summary: dict, methods: list, path: str | os.PathLike,
-                         title: str) -> Path:
-    """2 x 2: median (top) and mean (bottom) rotation / translation error against theta.
+                         title: str, shares: bool = False) -> Path:
+    """2 x 2: median (top) and mean (bottom) rotation / translation error against theta; with
+    ``shares``, a third row: the share of pairs registered within 2 and within 1 degree.
 
     ``summary``: :func:`pnlk.eval.runner.summarize` by angle; ``methods``: Method objects in
     legend order.
     """
     plt = _plt()
-    fig, axes = plt.subplots(2, 2, figsize=(11, 8), sharex=True)
+    rows = 3 if shares else 2
+    fig, axes = plt.subplots(rows, 2, figsize=(11, 4 * rows), sharex=True)
+    angles = sorted({a for (_, a) in summary})
     for col, (what, unit) in enumerate((("rot", "rotation error [deg]"),
                                         ("trans", "translation error [unit-cube units]"))):
         for row, stat in enumerate(("median", "mean")):
@@ -72,15 +75,25 @@ def plot_errors_vs_angle(summary: dict, methods: list, path: str | os.PathLike,
             ax.set_yscale("log")
             ax.set_ylabel(f"{stat} {unit}")
             ax.grid(True, which="both", alpha=0.3)
-            angles = sorted({a for (_, a) in summary})
             ax.set_xticks(angles, [f"{a:g}" for a in angles], fontsize=8)
-            if row == 1:
-                ax.set_xlabel(r"initial rotation angle $\theta$ [deg]")
+    if shares:
+        for col, (key, deg) in enumerate((("ok_2deg", 2), ("ok_1deg", 1))):
+            ax = axes[2, col]
+            for i, m in enumerate(methods):
+                pts = sorted((a, v[key]) for (name, a), v in summary.items() if name == m.name)
+                if pts:
+                    ax.plot([p[0] for p in pts], [p[1] for p in pts], **_style(i, m.name))
+            ax.set_ylim(-0.03, 1.03)
+            ax.set_ylabel(f"share registered (rotation error < {deg} deg)")
+            ax.grid(True, alpha=0.3)
+            ax.set_xticks(angles, [f"{a:g}" for a in angles], fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel(r"initial rotation angle $\theta$ [deg]")
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, fontsize=8, loc="lower center", ncol=3, frameon=False)
     fig.suptitle(f"{title}\n(log axes: errors below {FLOOR['rot']:g} deg / {FLOOR['trans']:g} "
                  "are drawn at that floor)", fontsize=10)
-    fig.tight_layout(rect=(0, 0.07, 1, 0.97))
+    fig.tight_layout(rect=(0, 0.07 if rows == 2 else 0.05, 1, 0.97))
     return _save(fig, path)
 
 
