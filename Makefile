@@ -15,7 +15,7 @@ BOARD_PY    := $(BOARD_VENV)/bin/python
 BOARD_STAMP := $(BOARD_VENV)/.installed
 PYTEST_ARGS ?=
 
-.PHONY: help venv venv-board demo test test-quick sim synth synth-table plan lint regmap bench bench-sim train eval eval-latency eval-rtl clean
+.PHONY: help venv venv-board demo test test-quick sim synth synth-table plan lint regmap bench bench-sim train train-real eval eval-latency eval-rtl eval-real clean
 CONFIG   ?= paper-w32
 
 help:
@@ -32,9 +32,11 @@ help:
 	@echo "make bench       print the benchmarks (registration time and extractor calls vs N)"
 	@echo "make bench-sim   co-simulation speed vs raw Verilator (CONFIG=..., BENCH_SIM_ARGS=...)"
 	@echo "make train       train the default model on the CPU (~45 min) into pysw/pnlk/data/"
+	@echo "make train-real  fine-tune it on realistic pairs into build/train-real (experimental)"
 	@echo "make eval        reproduce the paper's figures into docs/figures (~45 min)"
 	@echo "make eval-latency PointNetLK's stopping rules and Jacobians on the eval sets (~2 h)"
 	@echo "make eval-rtl    the unseen accuracy figure with the rtl backend on all 209 pairs (hours)"
+	@echo "make eval-real   accuracy on realistic inputs (resampled, noisy, partial, bunny scans)"
 
 venv: $(STAMP)
 venv-board: $(BOARD_STAMP)
@@ -121,12 +123,24 @@ BENCH_SIM_ARGS ?=
 bench-sim: $(STAMP)
 	$(PNLK) bench sim --config $(CONFIG) $(BENCH_SIM_ARGS)
 
-# The packaged default model (docs/training.md): both stages on the CPU, about 45 minutes on
-# 2 cores; checkpoints in build/train (continue an interrupted run with TRAIN_ARGS=--resume).
+# The packaged default model (docs/training.md): classifier pre-training, then PointNetLK
+# fine-tuning on pairs whose source is the template's own points (PointNetLK's protocol), about
+# 45 minutes on 2 quiet cores, checkpoints in build/train (TRAIN_ARGS=--resume continues; a GPU is
+# optional: TRAIN_ARGS=--device=cuda).
 TRAIN_ARGS ?=
 train: $(STAMP)
-	$(PNLK) train --out build/train --export pysw/pnlk/data/pointnetlk_default.npz $(TRAIN_ARGS)
+	$(PNLK) train --out build/train --resample 0 --noise 0 --outliers 0 --partial 0 \
+	  --loss squared --export pysw/pnlk/data/pointnetlk_default.npz $(TRAIN_ARGS)
 	@mkdir -p docs/figures && cp build/train/loss.png docs/figures/training_loss.png
+
+# Realistic fine-tuning (docs/training.md): from the packaged model, PointNetLK on pairs whose
+# source is an independent sample of the shape with noise, outliers and partial views, into
+# build/train-real/model.npz. Not the packaged model: it has not yet beaten it (docs/results.md).
+TRAIN_REAL_ARGS ?=
+train-real: $(STAMP)
+	$(PNLK) train --out build/train-real --init pysw/pnlk/data/pointnetlk_default.npz \
+	  --cls-epochs 0 --lk-epochs 3 --lk-lr 3e-4 --export build/train-real/model.npz $(TRAIN_REAL_ARGS)
+	@mkdir -p docs/figures && cp build/train-real/loss.png docs/figures/training_loss_real.png
 
 # The paper's figures and the tables of docs/results.md, written to docs/figures: accuracy on the
 # unseen and the seen class half (with the rtl backend on a subset), the word-width sweep and
@@ -154,6 +168,15 @@ EVAL_RTL_WORKERS ?= 2
 eval-rtl: $(STAMP)
 	$(PNLK) eval accuracy --split unseen --rtl --rtl-pairs all --rtl-angles all \
 	  --workers $(EVAL_RTL_WORKERS) --resume --out-dir $(FIGURES) $(EVAL_ARGS)
+# Realistic inputs (docs/results.md): the source an independent sample of the shape, then with
+# noise and outliers, then a one-sided partial view, on the unseen half with 3 pairs per shape
+# and angle (rtl on one shape at two angles), and the Stanford Bunny scan pairs.
+REAL_ARGS ?= --repeats 3 --methods float,fixed32,icp,icp-centered --rtl --rtl-pairs 1 --rtl-angles 10,45
+eval-real: $(STAMP)
+	$(PNLK) eval accuracy --protocol resampled --out-dir $(FIGURES) $(REAL_ARGS) $(EVAL_ARGS)
+	$(PNLK) eval accuracy --protocol noisy --out-dir $(FIGURES) $(REAL_ARGS) $(EVAL_ARGS)
+	$(PNLK) eval accuracy --protocol partial --out-dir $(FIGURES) $(REAL_ARGS) $(EVAL_ARGS)
+	$(PNLK) eval scans --repeats 5 --out-dir $(FIGURES)
 
 clean:
 	rm -rf build sim_build .pytest_cache

@@ -26,11 +26,12 @@ __all__ = ["COLUMNS", "Journal", "Method", "Runner", "compare_transforms", "meth
            "parse_methods", "read_csv", "run_all", "summarize", "write_csv"]
 
 #: CSV columns, in order (angle_deg is the perturbation angle theta in degrees; trans_err is
-#: in unit-cube units; time_* in seconds; core_cycles only for the rtl backend).
+#: in unit-cube units; time_* in seconds; core_cycles only for the rtl backend; protocol and
+#: repeat say how the pair was made, pnlk.eval.pairs).
 COLUMNS = ("split", "class", "sample", "points_from", "angle_deg", "method", "rot_err_deg",
            "trans_err", "iterations", "converged", "extractor_calls", "time_s",
            "time_features_s", "time_other_s", "core_cycles", "stop", "template_calls",
-           "source_calls")
+           "source_calls", "protocol", "repeat")
 
 
 def read_csv(path: str | os.PathLike) -> list[dict]:
@@ -45,7 +46,8 @@ def read_csv(path: str | os.PathLike) -> list[dict]:
                 out.append({**r, "angle_deg": float(r["angle_deg"]),
                             "rot_err_deg": float(r["rot_err_deg"]), "trans_err": float(r["trans_err"]),
                             "iterations": int(r["iterations"]), "converged": r["converged"] == "true",
-                            "time_s": float(r["time_s"])})
+                            "time_s": float(r["time_s"]), "protocol": r.get("protocol") or "same",
+                            "repeat": int(r.get("repeat") or 0)})
             except (KeyError, ValueError) as e:
                 raise InputError(f"{path}: not a pnlk eval CSV ({e})") from None
     return out
@@ -112,7 +114,8 @@ class Runner:
                 "extractor_calls": res.extractor_calls, "time_s": res.time_s,
                 "time_features_s": res.time_features_s, "time_other_s": res.time_other_s,
                 "core_cycles": cycles, "stop": res.stop, "template_calls": res.template_calls,
-                "source_calls": res.source_calls, "_transform": res.transform}
+                "source_calls": res.source_calls, "protocol": pair.protocol, "repeat": pair.repeat,
+                "_transform": res.transform}
 
 
 def run_all(pairs: list[EvalPair], runner: Runner, split: str = "",
@@ -234,7 +237,8 @@ class Progress:
             cells.append(f"{self.keys[name]} {row['rot_err_deg']:.3g}")
         eta = sum(self.left[k] * s_ / n for k, (s_, n) in self.spent.items() if n) / self.parallel()
         el = time.perf_counter() - self.t0
-        self.log(f"[{self.done:{len(str(self.total))}d}/{self.total}] {pair.sample.name:<16} "
+        label = pair.sample.name + (f" #{pair.repeat}" if getattr(pair, "repeat", 0) else "")
+        self.log(f"[{self.done:{len(str(self.total))}d}/{self.total}] {label:<16} "
                  f"theta {pair.angle:5.1f}: rot err [deg] {' | '.join(cells)}  "
                  f"(elapsed {_fmt(el)}, ETA {_fmt(eta)})")
 
@@ -266,8 +270,8 @@ def _cell(v) -> str:
 
 
 def summarize(rows: list[dict], key: str = "angle_deg") -> dict[tuple[str, float], dict]:
-    """Per (method, key value): count, median/mean rotation and translation error, the share
-    below 1 degree, mean iterations and mean time."""
+    """Per (method, key value): count, median/mean rotation and translation error, the shares
+    below 1 and 2 degrees, mean iterations and mean time."""
     groups: dict[tuple[str, float], list[dict]] = {}
     for r in rows:
         groups.setdefault((r["method"], r[key]), []).append(r)
@@ -277,7 +281,7 @@ def summarize(rows: list[dict], key: str = "angle_deg") -> dict[tuple[str, float
         tr = np.array([r["trans_err"] for r in rs])
         out[k] = {"n": len(rs), "rot_median": float(np.median(rot)), "rot_mean": float(rot.mean()),
                   "trans_median": float(np.median(tr)), "trans_mean": float(tr.mean()),
-                  "ok_1deg": float(np.mean(rot < 1.0)),
+                  "ok_1deg": float(np.mean(rot < 1.0)), "ok_2deg": float(np.mean(rot < 2.0)),
                   "iterations": float(np.mean([r["iterations"] for r in rs])),
                   "time_s": float(np.mean([r["time_s"] for r in rs]))}
     return out
@@ -313,9 +317,11 @@ def compare_registrations(rows: list[dict], ref: str, other: str, max_angle: flo
 
 def compare_transforms(rows: list[dict], a: str, b: str) -> dict | None:
     """Where methods ``a`` and ``b`` ran on the same pairs: how far apart their results are."""
-    idx = {(r["sample"], r["angle_deg"]): r for r in rows if r["method"] == a}
-    both = [(idx[(r["sample"], r["angle_deg"])], r) for r in rows
-            if r["method"] == b and (r["sample"], r["angle_deg"]) in idx]
+    def key(r):
+        return r["sample"], r["angle_deg"], r.get("repeat", 0)
+
+    idx = {key(r): r for r in rows if r["method"] == a}
+    both = [(idx[key(r)], r) for r in rows if r["method"] == b and key(r) in idx]
     if not both:
         return None
     d_rot = [abs(x["rot_err_deg"] - y["rot_err_deg"]) for x, y in both]
