@@ -180,7 +180,8 @@ class Journal:
                 except ValueError:  # a line cut short when the run was stopped
                     continue
                 rows = [{**r, "_transform": np.array(r["_transform"])} for r in entry["rows"]]
-                self._done[(entry["sample"], float(entry["angle_deg"]))] = rows
+                self._done[(entry["sample"], float(entry["angle_deg"]),
+                            int(entry.get("repeat", 0)))] = rows
         else:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self.path.write_text(json.dumps({"settings": self.settings}) + "\n")
@@ -190,7 +191,7 @@ class Journal:
 
     def rows(self, pair: EvalPair, methods: list[Method]) -> list[dict] | None:
         """The recorded rows of ``pair`` if it ran with exactly ``methods``, else None."""
-        rows = self._done.get((pair.sample.name, float(pair.angle)))
+        rows = self._done.get(self._key(pair))
         if rows is None or [r["method"] for r in rows] != [m.name for m in methods]:
             return None
         return rows
@@ -199,13 +200,19 @@ class Journal:
         import json
 
         entry = {"sample": pair.sample.name, "angle_deg": float(pair.angle),
+                 "repeat": int(getattr(pair, "repeat", 0)),
                  "rows": [{**r, "_transform": np.asarray(r["_transform"]).tolist()}
                           for r in rows]}
         with open(self.path, "a") as f:
             f.write(json.dumps(entry) + "\n")
             f.flush()
             os.fsync(f.fileno())
-        self._done[(pair.sample.name, float(pair.angle))] = rows
+        self._done[self._key(pair)] = rows
+
+    @staticmethod
+    def _key(pair: EvalPair) -> tuple:
+        """A pair is its shape, angle and repeat (the realistic protocols draw several)."""
+        return (pair.sample.name, float(pair.angle), int(getattr(pair, "repeat", 0)))
 
     def remove(self) -> None:
         with contextlib.suppress(FileNotFoundError):
