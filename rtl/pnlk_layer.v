@@ -85,7 +85,6 @@ localparam [XA_W-1:0]   D_IN_XA  = D_IN[XA_W-1:0];
 localparam integer NBANK_M1_I = NBANK - 1;
 localparam [SLOT_W-1:0] NBANK_M1 = NBANK_M1_I[SLOT_W-1:0];
 localparam [SLOT_W-1:0] NEXT_SLOTS = NEXT_NBANK[SLOT_W-1:0];
-localparam signed [ACC_W-1:0] MAXV = (1 <<< (W - 1)) - 1;
 
 initial begin
     if (D_OUT % B != 0) begin
@@ -295,117 +294,36 @@ always @(posedge clk) begin
     end
 end
 
-// floor shift by F, saturate to W bits, ReLU (computed once per neuron, when it is finished)
-function [W-1:0] relu_sat(input signed [ACC_W-1:0] a);
-    reg signed [ACC_W-1:0] sh;
-    begin
-        sh = a >>> F;
-        if (sh[ACC_W-1]) begin
-            relu_sat = {W{1'b0}};
-        end else if (sh > MAXV) begin
-            relu_sat = MAXV[W-1:0];
-        end else begin
-            relu_sat = sh[W-1:0];
-        end
-    end
-endfunction
-
 // ------------------------------------------------------------------------------------------
 // lanes
 
 wire [B*W-1:0] lane_y;                       // relu(sat(acc >>> F)) of every lane, registered
-localparam PROD_W = W + WW;                  // a signed W x WW product
+wire [WA_W-1:0] w_raddr = wbase_reg + j_reg[WA_W-1:0];
 
 genvar b;
 generate
     for (b = 0; b < B; b = b + 1) begin : gen_lane
-        reg [WW-1:0] wmem [0:WDEPTH-1];
-        reg [W-1:0] bmem [0:G-1];
-        reg signed [WW-1:0]     w_q;
-        reg signed [W-1:0]      bias_q;
-        reg signed [W-1:0]      bias2;
-        reg signed [PROD_W-1:0] prod;
-        reg [W-1:0]            y_q;
-
         wire lane_we = load_en && (ld_lane_reg == b);
 
-        always @(posedge clk) begin
-            if (lane_we && !ld_phase_reg) begin
-                wmem[ld_waddr] <= load_data[WW-1:0];
-            end
-            w_q <= wmem[wbase_reg + j_reg[WA_W-1:0]];
-        end
-
-        always @(posedge clk) begin
-            if (lane_we && ld_phase_reg) begin
-                bmem[ld_grp_reg[BA_W-1:0]] <= load_data[W-1:0];
-            end
-            bias_q <= bmem[g_reg[BA_W-1:0]];
-        end
-
-        always @(posedge clk) begin
-            prod <= w_q * x_q;
-            bias2 <= bias_q;
-        end
-
-        // accumulate: the first product of a group starts from bias << F, sign-extended
-        // (written as concatenations: they simulate faster than wide shifts)
-        wire [ACC_W-1:0] acc_full;
-        if (ACC_W <= 64) begin : gen_acc
-            reg signed [ACC_W-1:0] acc;
-            wire signed [ACC_W-1:0] bias_sh;
-            if (F > 0) begin : gen_sh
-                assign bias_sh = {{(ACC_W - W - F){bias2[W-1]}}, bias2, {F{1'b0}}};
-            end else begin : gen_nosh
-                assign bias_sh = {{(ACC_W - W){bias2[W-1]}}, bias2};
-            end
-            always @(posedge clk) begin
-                if (s2_valid) begin
-                    acc <= (s2_first ? bias_sh : acc) + {{(ACC_W - PROD_W){prod[PROD_W-1]}}, prod};
-                end
-            end
-            assign acc_full = acc;
-        end else begin : gen_acc_split
-            // the same ACC_W-bit accumulator kept as {acc_hi, acc_lo}: a 64-bit add whose carry
-            // and the product's sign update the top bits. Exactly a wide adder in hardware, but
-            // native 64-bit arithmetic in the simulator. The product (W + WW <= 64 bits) and the
-            // shifted bias (W + F <= 63 bits) are sign-extended 64-bit words.
-            localparam HI_W = ACC_W - 64;
-            reg [63:0]     acc_lo;
-            reg [HI_W-1:0] acc_hi;
-            wire [63:0] bias_lo;
-            wire [63:0] prod_lo;
-            if (F > 0) begin : gen_sh
-                assign bias_lo = {{(64 - W - F){bias2[W-1]}}, bias2, {F{1'b0}}};
-            end else begin : gen_nosh
-                assign bias_lo = {{(64 - W){bias2[W-1]}}, bias2};
-            end
-            if (PROD_W < 64) begin : gen_ext
-                assign prod_lo = {{(64 - PROD_W){prod[PROD_W-1]}}, prod};
-            end else begin : gen_noext
-                assign prod_lo = prod;
-            end
-            wire [63:0]     base_lo = s2_first ? bias_lo : acc_lo;
-            wire [HI_W-1:0] base_hi = s2_first ? {HI_W{bias2[W-1]}} : acc_hi;
-            wire [63:0]     sum_lo = base_lo + prod_lo;
-            wire            carry = (sum_lo < base_lo);
-            always @(posedge clk) begin
-                if (s2_valid) begin
-                    acc_lo <= sum_lo;
-                    acc_hi <= base_hi + {{(HI_W - 1){1'b0}}, carry}
-                              - {{(HI_W - 1){1'b0}}, prod[PROD_W-1]};
-                end
-            end
-            assign acc_full = {acc_hi, acc_lo};
-        end
-
-        always @(posedge clk) begin
-            if (group_done) begin
-                y_q <= relu_sat(acc_full);
-            end
-        end
-
-        assign lane_y[b*W +: W] = y_q;
+        pnlk_mac_lane #(
+            .W(W), .WW(WW), .F(F), .ACC_W(ACC_W), .WDEPTH(WDEPTH), .WA_W(WA_W), .G(G),
+            .BA_W(BA_W)
+        ) u_lane (
+            .clk(clk),
+            .w_we(lane_we && !ld_phase_reg),
+            .w_waddr(ld_waddr),
+            .w_wdata(load_data[WW-1:0]),
+            .b_we(lane_we && ld_phase_reg),
+            .b_waddr(ld_grp_reg[BA_W-1:0]),
+            .b_wdata(load_data[W-1:0]),
+            .w_raddr(w_raddr),
+            .b_raddr(g_reg[BA_W-1:0]),
+            .x_q(x_q),
+            .s2_valid(s2_valid),
+            .s2_first(s2_first),
+            .group_done(group_done),
+            .y(lane_y[b*W +: W])
+        );
     end
 endgenerate
 

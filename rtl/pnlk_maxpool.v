@@ -38,37 +38,18 @@ localparam GA_W = $clog2(G > 1 ? G : 2);
 genvar b;
 generate
     for (b = 0; b < B; b = b + 1) begin : gen_lane
-        reg [W-1:0] mem [0:G-1];
-        wire [W-1:0] cur = mem[upd_group[GA_W-1:0]];
-        wire [W-1:0] new_v = upd_data[b*W +: W];
-        // values are ReLU outputs (>= 0), so an unsigned compare is the signed max
-        wire take = upd_en && new_v > cur;
-
-        always @(posedge clk) begin
-            if (clear_en) begin
-                mem[clear_addr[GA_W-1:0]] <= {W{1'b0}};
-            end else if (take) begin
-                mem[upd_group[GA_W-1:0]] <= new_v;
-            end
-        end
-
-        assign rd_data[b*W +: W] = mem[rd_group[GA_W-1:0]];
-
-        if (ARG_W > 0) begin : gen_arg
-            reg [AW-1:0] arg [0:G-1];
-
-            always @(posedge clk) begin
-                if (clear_en) begin
-                    arg[clear_addr[GA_W-1:0]] <= {AW{1'b0}};
-                end else if (take) begin
-                    arg[upd_group[GA_W-1:0]] <= upd_index;
-                end
-            end
-
-            assign rd_index[b*AW +: AW] = arg[rd_group[GA_W-1:0]];
-        end else begin : gen_no_arg
-            assign rd_index[b*AW +: AW] = {AW{1'b0}};
-        end
+        pnlk_pool_lane #(.W(W), .G(G), .GA_W(GA_W), .ARG_W(ARG_W), .AW(AW)) u_lane (
+            .clk(clk),
+            .clear_en(clear_en),
+            .clear_addr(clear_addr[GA_W-1:0]),
+            .upd_en(upd_en),
+            .upd_group(upd_group[GA_W-1:0]),
+            .new_v(upd_data[b*W +: W]),
+            .upd_index(upd_index),
+            .rd_group(rd_group[GA_W-1:0]),
+            .rd_data(rd_data[b*W +: W]),
+            .rd_index(rd_index[b*AW +: AW])
+        );
     end
 endgenerate
 

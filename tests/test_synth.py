@@ -80,9 +80,10 @@ def test_multipliers_map_to_dsp48e2(small):
 def test_every_lane_memory_is_mapped(small):
     """Per layer: B weight banks (G*D_in x W), B bias banks (G x W) and one input buffer
     (3*D_in x W); per max-pool lane one bank (G_L x W), read asynchronously on two ports (so
-    twice, in LUTRAM). Each engine's RAM primitives are exactly what these geometries give."""
+    twice, in LUTRAM), and one index bank (G_L x ARG_W, one read port). Each engine's RAM
+    primitives are exactly what these geometries give."""
     config, report = small
-    w = config.bits
+    w, a = config.bits, config.argmax_bits
     for e in report["engines"]:
         kinds = {}
         for m in e["mapped_memories"]:
@@ -92,20 +93,20 @@ def test_every_lane_memory_is_mapped(small):
             d_in, d_out, b = e["params"]["D_IN"], e["params"]["D_OUT"], e["params"]["B"]
             g = d_out // b
             assert kinds == {"wmem": b, "bmem": b, "xbuf": 1}
-            mems = [(g * d_in, b, False), (g, b, False), (3 * d_in, 1, False)]
+            mems = [(g * d_in, w, b, False), (g, w, b, False), (3 * d_in, w, 1, False)]
         elif e["kind"] == "maxpool":
             b, g = e["params"]["B"], e["params"]["G"]
             assert b == config.par[-1] and g * b == config.widths[-1]
-            assert kinds == {"mem": b}
-            mems = [(g, 2 * b, True)]
+            assert a > 0 and kinds == {"mem": b, "gen_arg.arg": b}
+            mems = [(g, w, 2 * b, True), (g, a, b, True)]
         else:
             assert kinds == {}
         expect = {k: 0 for k in ("RAM64M8", "RAM32M16", "RAMB18E2", "RAMB36E2")}
         bits = 0
-        for depth, copies, async_read in mems:
-            for k, n in expected_cells(depth, w, async_read).items():
+        for depth, width, copies, async_read in mems:
+            for k, n in expected_cells(depth, width, async_read).items():
                 expect[k] += copies * n
-            bits += copies * depth * w
+            bits += copies * depth * width
         got = {k: e["cells"].get(k, 0) for k in expect}
         assert got == expect, e["name"]
         capacity = 448 * (got["RAM32M16"] + got["RAM64M8"]) + 18432 * got["RAMB18E2"]
@@ -140,8 +141,9 @@ def test_engines_add_up_to_the_core(small):
 
 def test_shared_layer_modules_are_counted_per_instance():
     """Layers with identical parameters share one Yosys module, instantiated once per layer: the
-    report maps it to both layers and multiplies its cells by its instances (a hand-made Yosys
-    log and statistics, in the shapes that Yosys 0.70 writes)."""
+    report maps it to both layers and multiplies its cells by its instances, and each layer's
+    lanes (one lane module, B instances) are counted into it (a hand-made Yosys log and
+    statistics, in the shapes that Yosys 0.70 writes)."""
     from pnlk.synth.report import build_report
 
     twin = CoreConfig("twin", (3, 8, 8, 8, 32), (1, 2, 2, 4), 16)  # layers 2, 3: FC(8,8) B=2
@@ -160,20 +162,23 @@ def test_shared_layer_modules_are_counted_per_instance():
                  {"W": 16, "F": 7, "WW": 16, "D_IN": 8, "D_OUT": 8, "B": 2, "LAST": 0, "IDX_W": 16})
         + derive("pnlk_layer", "$paramod$l3\\pnlk_layer",
                  {"W": 16, "F": 7, "WW": 16, "D_IN": 8, "D_OUT": 32, "B": 4, "LAST": 1, "IDX_W": 16})
-        + ["mapping memory $paramod$l2\\pnlk_layer.gen_lane[0].wmem via $__XILINX_LUTRAM_SDP_",
-           "mapping memory $paramod$l2\\pnlk_layer.gen_lane[1].wmem via $__XILINX_LUTRAM_SDP_"])
+        + ["mapping memory $paramod$m2\\pnlk_mac_lane.wmem via $__XILINX_LUTRAM_SDP_"])
     mod = lambda cells: {"num_cells_by_type": cells}  # noqa: E731
+    # each layer's lanes are instances of one lane module, mapped once (its memory too)
     stat = {"modules": {
         "\\pnlk_core": mod({"LUT6": 10, "FDRE": 5, "$paramod$l1\\pnlk_layer": 1,
                              "$paramod$l2\\pnlk_layer": 2, "$paramod$l3\\pnlk_layer": 1,
                              "$paramod$aa\\pnlk_maxpool": 1, "$paramod\\pnlk_axil_regs\\ADDR_W=8": 1}),
-        "$paramod$l1\\pnlk_layer": mod({"DSP48E2": 1, "LUT4": 100}),
-        "$paramod$l2\\pnlk_layer": mod({"DSP48E2": 2, "LUT4": 200, "RAM64M8": 3}),
-        "$paramod$l3\\pnlk_layer": mod({"DSP48E2": 4, "LUT4": 400}),
+        "$paramod$l1\\pnlk_layer": mod({"LUT4": 90, "$paramod$m1\\pnlk_mac_lane": 1}),
+        "$paramod$l2\\pnlk_layer": mod({"LUT4": 180, "$paramod$m2\\pnlk_mac_lane": 2}),
+        "$paramod$l3\\pnlk_layer": mod({"LUT4": 360, "$paramod$m3\\pnlk_mac_lane": 4}),
+        "$paramod$m1\\pnlk_mac_lane": mod({"DSP48E2": 1, "LUT4": 10}),
+        "$paramod$m2\\pnlk_mac_lane": mod({"DSP48E2": 1, "LUT4": 10, "RAM64M8": 1}),
+        "$paramod$m3\\pnlk_mac_lane": mod({"DSP48E2": 1, "LUT4": 10}),
         "$paramod$aa\\pnlk_maxpool": mod({"LUT2": 7}),
         "$paramod\\pnlk_axil_regs\\ADDR_W=8": mod({"LUT3": 30}),
     }, "design": mod({"LUT6": 10, "FDRE": 5, "DSP48E2": 1 + 2 * 2 + 4,
-                      "LUT4": 100 + 2 * 200 + 400, "RAM64M8": 6, "LUT2": 7, "LUT3": 30})}
+                      "LUT4": 100 + 2 * 200 + 400, "RAM64M8": 4, "LUT2": 7, "LUT3": 30})}
     r = build_report(twin, stat, log)
     layers = r["engines"][:4]
     assert [e["module"] for e in layers] == ["$paramod$l1\\pnlk_layer", "$paramod$l2\\pnlk_layer",
@@ -181,7 +186,8 @@ def test_shared_layer_modules_are_counted_per_instance():
     assert layers[1]["instances"] == layers[2]["instances"] == 2
     assert layers[1]["shared_with"] == ["layer 3"]
     assert layers[1]["mapped_memories"] == [{"memory": "wmem", "via": "lutram_sdp", "count": 2}]
-    assert r["total"]["dsp"] == 9 and r["total"]["lut_ram"] == 48
+    assert r["total"]["dsp"] == 9 and r["total"]["lut_ram"] == 32
+    assert layers[1]["resources"]["dsp"] == 2 and layers[1]["resources"]["lut_logic"] == 200
     # a module the report cannot place is an error, not a silent undercount
     stat["design"]["num_cells_by_type"]["LUT4"] += 1
     with pytest.raises(SynthesisError, match="do not add up"):

@@ -175,9 +175,15 @@ class CostModel:
         r["ff"] = max(0.0, _dot(self.coef["layer_ff"], f))
         return _finish(r)
 
-    def maxpool(self, b: int, groups: int, bits: int) -> dict:
+    def maxpool(self, b: int, groups: int, bits: int, arg_bits: int = 0) -> dict:
+        """Per lane a bank of maxima (read at the update and the read-out address) and, with
+        the arg-max reply, a bank of indices (read at the read-out address only)."""
         m = map_memory(groups, bits, registered_read=False, read_ports=2)
-        r = {"dsp": 0, "ramb18": 0, "ramb36": 0, "lut_ram": b * m.lutram_luts,
+        lut_ram = b * m.lutram_luts
+        if arg_bits:
+            lut_ram += b * map_memory(groups, arg_bits, registered_read=False,
+                                      read_ports=1).lutram_luts
+        r = {"dsp": 0, "ramb18": 0, "ramb36": 0, "lut_ram": lut_ram,
              "lut_logic": max(0.0, _dot(self.coef["pool_lut"], _pool_features(b, bits))),
              "ff": max(0.0, _dot(self.coef["pool_ff"], _pool_features(b, bits)))}
         return _finish(r)
@@ -195,7 +201,7 @@ class CostModel:
                    for i, lay in enumerate(layers_of(config), start=1)]
         engines.append(dict(name="max-pool", **self.maxpool(config.par[-1],
                                                            config.widths[-1] // config.par[-1],
-                                                           config.bits)))
+                                                           config.bits, config.argmax_bits)))
         engines.append(dict(name="control + registers", **self.control(config.par[-1], config.bits)))
         total = {k: sum(e[k] for e in engines) for k in ("dsp", "ramb18", "ramb36", "lut_ram",
                                                          "lut_logic", "ff")}

@@ -2,7 +2,9 @@
 
 ``synth_xilinx`` keeps the hierarchy, so ``stat -json`` counts the cells of every module:
 ``pnlk_core`` (the control), ``pnlk_axil_regs``, ``pnlk_maxpool`` and one derived ``pnlk_layer``
-per distinct parameter set. Yosys names a derived module by a hash of its parameters, and its log
+per distinct parameter set, whose lanes are instances of one derived ``pnlk_mac_lane`` (the
+max-pool's of one ``pnlk_pool_lane``). An engine's resources are its own cells plus its lanes',
+times their instances. Yosys names a derived module by a hash of its parameters, and its log
 prints the parameters it derived each module with; that maps every module back to its layers.
 Layers with the same parameters (for example FC(64,64) twice with the same B) share one module,
 which the top instantiates once per layer.
@@ -120,7 +122,8 @@ def engines_of(config) -> list[dict]:
     """The core's blocks as the RTL instantiates them, with the memories the design implies.
 
     Memory geometry per lane (pnlk_layer.v): weights G*D_in words, biases G words, one input
-    buffer of 3 point slots (3*D_in words) per layer; the max-pool holds G_L words per lane.
+    buffer of 3 point slots (3*D_in words) per layer; the max-pool holds G_L words per lane, and
+    as many indices of ARG_W bits where the core has the arg-max reply.
     """
     w, ww = config.bits, config.weight_bits   # activations W_a (and biases), weights W_w
     out = []
@@ -142,10 +145,39 @@ def engines_of(config) -> list[dict]:
         "name": "max-pool", "kind": "maxpool", "base": "pnlk_maxpool",
         "params": {"W": w, "B": bl, "G": config.widths[-1] // bl},
         "multipliers": 0,
-        "memories": {"mem": {"count": bl, "depth": config.widths[-1] // bl, "width": w}},
+        "memories": {"mem": {"count": bl, "depth": config.widths[-1] // bl, "width": w},
+                     **({"gen_arg.arg": {"count": bl, "depth": config.widths[-1] // bl,
+                                         "width": config.argmax_bits}}
+                        if config.has_argmax else {})},
     })
     out.append({"name": "AXI4-Lite registers", "kind": "regs", "base": "pnlk_axil_regs",
                 "params": {}, "multipliers": 0, "memories": {}})
+    return out
+
+
+def _flat_cells(modules: dict, module: str, _seen=()) -> dict[str, int]:
+    """The cells of ``module`` with every submodule instance replaced by that module's cells."""
+    if module in _seen:
+        raise SynthesisError(f"module {module} instantiates itself")
+    out: dict[str, int] = {}
+    for k, v in modules[module].get("num_cells_by_type", {}).items():
+        k, v = _plain(k), int(v)
+        if k in modules:
+            for kk, vv in _flat_cells(modules, k, _seen + (module,)).items():
+                out[kk] = out.get(kk, 0) + vv * v
+        else:
+            out[k] = out.get(k, 0) + v
+    return out
+
+
+def _flat_memories(modules: dict, memmap: dict, module: str) -> dict[tuple[str, str], int]:
+    """The memories mapped in ``module`` and in its submodules, times their instances."""
+    out = dict(memmap.get(module, {}))
+    for k, v in modules[module].get("num_cells_by_type", {}).items():
+        k = _plain(k)
+        if k in modules:
+            for key, n in _flat_memories(modules, memmap, k).items():
+                out[key] = out.get(key, 0) + n * int(v)
     return out
 
 
@@ -170,11 +202,11 @@ def build_report(config, stat: dict, log_text: str) -> dict:
             raise SynthesisError(f"no synthesised module for {e['name']} ({e['base']} with "
                                  f"{e['params']}) in the Yosys log")
         module = match[0]
-        cells = {_plain(k): v for k, v in modules[module].get("num_cells_by_type", {}).items()}
+        cells = _flat_cells(modules, module)
         row = dict(e, module=module, instances=int(top_cells.get(module, 0)),
-                   cells={k: int(v) for k, v in cells.items()}, resources=tally(cells),
-                   mapped_memories=[{"memory": m, "via": via, "count": n}
-                                    for (m, via), n in sorted(memmap.get(module, {}).items())])
+                   cells=cells, resources=tally(cells),
+                   mapped_memories=[{"memory": m, "via": via, "count": n} for (m, via), n in
+                                    sorted(_flat_memories(modules, memmap, module).items())])
         engines.append(row)
         used.add(module)
     for row in engines:
@@ -187,8 +219,7 @@ def build_report(config, stat: dict, log_text: str) -> dict:
     # the hierarchy adds up: every module's cells times its instances is the design's count
     summed = dict(control["cells"])
     for module in used:
-        for k, v in modules[module].get("num_cells_by_type", {}).items():
-            k = _plain(k)
+        for k, v in _flat_cells(modules, module).items():
             summed[k] = summed.get(k, 0) + int(v) * int(top_cells.get(module, 0))
     if {k: v for k, v in summed.items() if v} != {k: int(v) for k, v in design.items()
                                                   if v and k not in modules}:

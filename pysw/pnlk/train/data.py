@@ -158,7 +158,10 @@ class TrainingShapes:
         k = int(rng.integers(len(SHAPES)))
         return synthetic_shape(SHAPES[k], m, seed=rng, normalize=False)
 
-    def _pair(self, rng: np.random.Generator, aug: PairAugment) -> tuple[np.ndarray, np.ndarray]:
+    def _pair(self, rng: np.random.Generator, aug: PairAugment,
+              noise_rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """One (template, source); the noise and outliers come from ``noise_rng``, so turning
+        them on or off leaves the geometry of every pair of the batch as it was."""
         n = self.num_points
         resampled = rng.random() < aug.resample
         partial = rng.random() < aug.partial
@@ -180,9 +183,9 @@ class TrainingShapes:
             if len(src) < n:                           # same points: back to N, with repeats
                 src = resample(src, n, seed=rng)
         if aug.noise > 0:
-            src = add_noise(src, rng.uniform(0.0, aug.noise), rng)
+            src = add_noise(src, noise_rng.uniform(0.0, aug.noise), noise_rng)
         if aug.outliers > 0:
-            src = add_outliers(src, rng.uniform(0.0, aug.outliers), rng)
+            src = add_outliers(src, noise_rng.uniform(0.0, aug.outliers), noise_rng)
         return tmpl, src
 
     def pair_batch(self, size: int, key: tuple[int, ...], aug: PairAugment
@@ -194,8 +197,13 @@ class TrainingShapes:
             tmpl, _ = self.batch(size, key)
             return tmpl.astype(np.float64), tmpl.astype(np.float64)
         rng = np.random.default_rng([self.seed, *key])
-        tmpl, src = zip(*(self._pair(rng, aug) for _ in range(size)))
+        noise_rng = np.random.default_rng([self.seed, *key, _NOISE_STREAM])
+        tmpl, src = zip(*(self._pair(rng, aug, noise_rng) for _ in range(size)))
         return np.stack(tmpl), np.stack(src)
+
+
+#: Seed tag of the noise and outlier draws of a batch (a stream apart from the geometry's).
+_NOISE_STREAM = 0x6E6F6973
 
 
 def random_twists(size: int, max_norm: float, rng: np.random.Generator) -> np.ndarray:
