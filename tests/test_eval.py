@@ -210,7 +210,8 @@ def test_bench_time_measures_and_projects(tmp_path, data_dir):
     for p in proj:
         assert "PROJECTION" in p["note"]
         n = int(p["num_points"])
-        name = next(f for f in fixed_names if f"-{f}-" in p["method"])
+        # the longest name that fits: pointnetlk-fixed-w32 is also part of the analytic one's
+        name = max((f for f in fixed_names if f"-{f}-" in p["method"]), key=len)
         fixed = [x for x in measured if x["method"] == name and int(x["num_points"]) == n][0]
         reused = p["method"].endswith("-reused")
         assert int(p["source_calls"]) == int(fixed["source_calls"])
