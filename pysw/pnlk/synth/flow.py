@@ -23,7 +23,7 @@ from .report import build_report, format_table
 
 STAMP = ".pnlk-synth.json"
 #: bumped when report.py changes what a report holds; cached runs are then re-read, not rerun
-REPORT_FORMAT = 2
+REPORT_FORMAT = 3
 
 #: synth_xilinx keeps the hierarchy (no -flatten), so each layer engine is reported on its own;
 #: no I/O or clock buffers, since the core is an IP inside a block design (out of context).
@@ -127,7 +127,7 @@ def synthesize(config, log=print, force: bool = False, root: Path | None = None)
         (d / "synth.ys").write_text(script(config))
         log(f"[pnlk] synthesising {config.summary()} with Yosys {yosys.package_version()} "
             f"(synth_xilinx -family xcup); log: {d / 'yosys.log'}")
-        log("[pnlk] a full-size core takes 10-30 minutes here, most of it in memory_libmap; "
+        log("[pnlk] a full-size core takes about 2-3 minutes here (Yosys maps each engine's lanes once); "
             "small widths under a minute")
         wall = yosys.run(d / "synth.ys", d, d / "yosys.log", log=log, memories=memories_in(config))
         stat_path = d / "stat.json"
