@@ -152,7 +152,9 @@ def format_report(rep: Report) -> list[str]:
     res = rep.result
     lines = ["transform (source -> template):", *format_transform(rep.transform)]
     stop = "converged" if res.converged else "stopped"
-    lines.append(f"iterations {res.iterations}, {stop}: {res.reason}")
+    # the stopping rules' reasons name the verdict themselves ("converged: the update ...")
+    said = res.reason.split(":", 1)[0] in ("converged", "stopped")
+    lines.append(f"iterations {res.iterations}, " + (res.reason if said else f"{stop}: {res.reason}"))
     if res.extractor_calls or res.template_reused:
         tmpl = ("template reused" if res.template_reused
                 else f"template and its Jacobian {res.template_calls}")
