@@ -637,7 +637,8 @@ def run_scans(args) -> int:
         print(f"(medians over {args.repeats} samplings per pair; * all converged, ~ some)")
     png = plot_scans(summary, methods, out / "scans_bunny.png",
                      f"Stanford Bunny range scans, every ordered pair (N = {args.num_points}, "
-                     f"max {args.max_iter} iterations)")
+                     f"max {args.max_iter} iterations"
+                     + (f", medians of {args.repeats} samplings)" if args.repeats > 1 else ")"))
     (out / "scans_bunny.json").write_text(json.dumps(
         {"model": desc, "num_points": args.num_points, "max_iter": args.max_iter, "xtol": args.xtol,
          "repeats": args.repeats, "seed": args.seed, "pairs": summary}, indent=1))

@@ -274,8 +274,10 @@ def plot_scans(summary: list[dict], methods: list, path: str | os.PathLike, titl
         ax.grid(True, axis="y", which="both", alpha=0.3)
     axes[1].set_xticks(x, [r["pair"] for r in summary], fontsize=9)
     axes[1].set_xlabel("source scan -> template scan (hatched: not converged within the iterations)")
-    axes[0].legend(fontsize=8, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.02 - 1.25),
-                   frameon=False)
+    # one legend for both panels, in a strip of the figure below them (a legend anchored to an
+    # axis far outside it makes tight_layout leave a blank band between the panels)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=8, ncol=3, loc="lower center", frameon=False)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout(rect=(0, 0.08, 1, 0.97))
+    fig.tight_layout(rect=(0, 0.07, 1, 0.97))
     return _save(fig, path)
