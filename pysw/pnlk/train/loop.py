@@ -44,7 +44,9 @@ _KEY_CLS, _KEY_LK, _KEY_TWIST, _KEY_VAL = 0, 1, 2, 9
 
 @dataclass
 class TrainConfig:
-    """Every setting of a training run (the defaults are the shipped model's)."""
+    """Every setting of a training run. The defaults are the shipped model's but for stage 2's
+    pairs and loss (``resample`` ... ``loss``), which default to realistic pairs and the ``norm``
+    loss; the shipped model was trained with them at 0 and ``squared`` (``make train``)."""
 
     out: str = "build/train"
     seed: int = 0
