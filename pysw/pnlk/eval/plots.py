@@ -165,12 +165,20 @@ def plot_time(rows: list[dict], path: str | os.PathLike, title: str, breakdown_n
     plt = _plt()
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 6), gridspec_kw={"width_ratios": [1.25, 1]})
     methods = list(dict.fromkeys(r["method"] for r in rows))
+    measured: dict[str, dict] = {}
     for i, m in enumerate(methods):
         rs = sorted((r for r in rows if r["method"] == m), key=lambda r: r["num_points"])
         proj = rs[0]["kind"] == "projection"
-        st = _style(i, m)
         if proj:
-            st.update(ls=":", marker="x")
+            # rtl-projected-<clock>MHz-<measured method>-fresh|reused: its measured line's
+            # colour, dotted with stars, dash-dotted with hollow stars when the template is reused
+            ref, _, tag = m.split("MHz-", 1)[-1].rpartition("-")
+            st = dict(measured.get(ref) or _style(i, m))
+            st.update(ls="-." if tag == "reused" else ":", marker="*", ms=9)
+            if tag == "reused":
+                st.update(mfc="none")
+        else:
+            st = measured[m] = _style(i, m)
         ax.plot([r["num_points"] for r in rs], [r["time_s"] for r in rs],
                 label=rs[0]["label"] + (" [PROJECTION]" if proj else ""), **st)
     ax.set_xscale("log", base=2)
@@ -180,7 +188,7 @@ def plot_time(rows: list[dict], path: str | os.PathLike, title: str, breakdown_n
     ax.set_xlabel("number of points N")
     ax.set_ylabel("time per registration [s]")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=1)
     ax.set_title("registration time vs N (Fig. 9)", fontsize=10)
 
     at = [r for r in rows if r["num_points"] == breakdown_n and r["time_s"] > 0]
@@ -201,7 +209,7 @@ def plot_time(rows: list[dict], path: str | os.PathLike, title: str, breakdown_n
     bx.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.45, -0.14), ncol=2)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
-    return _save(fig, path)
+    return _save(fig, path, tight=True)      # long labels: keep every legend entry in the image
 
 
 def plot_variants(rows: list[dict], methods: list, path: str | os.PathLike, title: str) -> Path:
@@ -238,12 +246,12 @@ def plot_variants(rows: list[dict], methods: list, path: str | os.PathLike, titl
     return _save(fig, path)
 
 
-def _save(fig, path) -> Path:
+def _save(fig, path, tight: bool = False) -> Path:
     import matplotlib.pyplot as plt
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, **({"bbox_inches": "tight"} if tight else {}))
     plt.close(fig)
     return path
 
