@@ -58,15 +58,21 @@ def point_gradients(folded, points: np.ndarray, idx: np.ndarray) -> np.ndarray:
         raise InputError(f"arg-max indices out of range for {pts.shape[0]} points: "
                          f"[{idx.min()}, {idx.max()}]")
     sel, pos = np.unique(idx, return_inverse=True)   # distinct points, and where each k's is
+    pos = pos.reshape(-1)
     x = pts[sel]                                      # (M, 3)
     tan = np.broadcast_to(np.eye(3)[:, None, :], (3, sel.size, 3))   # (3 passes, M, D_0)
-    for w, b in zip(folded.weights, folded.biases):
+    ws, bs = folded.weights, folded.biases
+    for w, b in zip(ws[:-1], bs[:-1]):
         a = x @ w.T + b                               # float pre-activations (M, D)
         on = a > 0.0
         x = np.where(on, a, 0.0)
         tan = (tan @ w.T) * on                        # d/dp through FC, then the ReLU's mask
-    # tan[d, m, k]: derivative of output k at distinct point m along axis d
-    return tan[:, pos.reshape(-1), np.arange(k)].T    # (K, 3)
+    # the last layer: feature k needs only its own row, at its own point (K dot products of
+    # D_{L-1} terms, instead of every feature at every selected point)
+    w, b = ws[-1], bs[-1]
+    a = np.einsum("kj,kj->k", x[pos], w) + b          # feature k's pre-activation at its point
+    g = np.einsum("dkj,kj->kd", tan[:, pos, :], w)    # (K, 3)
+    return g * (a > 0.0)[:, None]
 
 
 def twist_jacobian(points: np.ndarray, idx: np.ndarray, grads: np.ndarray) -> np.ndarray:
