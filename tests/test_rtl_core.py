@@ -144,7 +144,8 @@ def test_documented_cycle_counts():
     m = re.search(r"the interrupt rises ([\d,]+) and ([\d,]+) cycles after", doc)
     assert m and (num(m.group(1)), num(m.group(2))) == (figures["upload_irq_cycles"],
                                                          figures["cycles_irq"])
-    m = re.search(r"starts its stream after the write, measures ([\d,]+) and ([\d,]+)", doc)
+    m = re.search(r"starts its stream after the write: it measures ([\d,]+) for the upload.*?"
+                  r"and ([\d,]+) for the extraction", doc, re.S)
     assert m and (num(m.group(1)), num(m.group(2))) == (
         figures["upload_cycles"] + figures["bench_start_delay"],
         figures["cycles_total"] + figures["cycles_bench_delay"])
