@@ -313,3 +313,25 @@ def test_parse_angles_default_includes_45():
     from pnlk.eval import DEFAULT_ANGLES
 
     assert parse_angles(",".join(map(str, DEFAULT_ANGLES))) == [0, 10, 20, 30, 40, 45, 50, 60, 70, 80, 90]
+
+
+def test_runner_gives_each_number_format_its_own_backend():
+    # fixed24 and fixed-a24f11w18 have the same W_a (and F_a): they must not share a backend,
+    # while a PointNetLK variant of one format does share its backend
+    from pnlk.eval import Runner
+    from pnlk.model import load_weights
+    from pnlk.quant import parse_format
+    from pnlk.registration.methods import method_for, parse_method
+
+    methods = [parse_method("fixed24"), method_for("fixed", parse_format("a24f11w18")),
+               parse_method("fixed24:analytic"), parse_method("fixed20"),
+               method_for("fixed", parse_format("a20f9w18")), parse_method("float")]
+    with Runner(methods, load_weights(None)) as runner:
+        runner.open(log=lambda s: None)
+        be = {m.key: runner.backends[m.name] for m in methods}
+        assert be["fixed24"] is be["fixed24:analytic"]
+        assert len({id(b) for b in be.values()}) == 5
+        assert be["fixed24"].fmt.is_uniform and be["fixed20"].fmt.is_uniform
+        for key, wa, fa in (("fixed-a24f11w18", 24, 11), ("fixed-a20f9w18", 20, 9)):
+            fmt = be[key].fmt
+            assert (fmt.bits, fmt.frac, fmt.weight_bits) == (wa, fa, 18) and not fmt.is_uniform

@@ -68,8 +68,10 @@ class Runner:
         for m in self.methods:
             if m.kind != "lk" or m.name in self.backends:
                 continue
-            if (m.backend, m.bits) in shared:
-                self.backends[m.name] = shared[(m.backend, m.bits)]
+            # the whole number format, not W alone: fixed24 and fixed-a24f11w18 share W_a = 24
+            key = (m.backend, tuple(sorted(m.backend_config.items())))
+            if key in shared:
+                self.backends[m.name] = shared[key]
                 continue
             t0 = time.perf_counter()
             try:
@@ -86,7 +88,7 @@ class Runner:
                 raise
             if m.backend == "rtl":
                 log(f"rtl backend ready: {be.describe()} ({time.perf_counter() - t0:.1f} s to start)")
-            self.backends[m.name] = shared[(m.backend, m.bits)] = be
+            self.backends[m.name] = shared[key] = be
 
     def close(self) -> None:
         for be in {id(b): b for b in self.backends.values()}.values():
