@@ -271,10 +271,15 @@ def _json_summary(summary) -> list[dict]:
     return [{"method": k[0], "angle_deg": k[1], **v} for k, v in sorted(summary.items())]
 
 
+def _protocol_note(protocol: str = "same", settings: dict | None = None) -> str:
+    """How the sources were made, for a plot title: nothing for the paper's protocol."""
+    return {"same": "", "resampled": ", sources resampled"}.get(
+        protocol, f", {protocol} sources ({', '.join(f'{k} {v:g}' for k, v in (settings or {}).items())})")
+
+
 def _accuracy_title(split: str, n_samples: int, num_points: int, half: str,
                     protocol: str = "same", settings: dict | None = None) -> str:
-    how = {"same": "", "resampled": ", sources resampled"}.get(
-        protocol, f", {protocol} sources ({', '.join(f'{k} {v:g}' for k, v in (settings or {}).items())})")
+    how = _protocol_note(protocol, settings)
     return (f"PointNetLK vs ICP on ModelNet40, {split} classes ({n_samples} "
             f"shape{'' if n_samples == 1 else 's'}, N = {num_points}{how}); trained on {half}")
 
@@ -483,7 +488,8 @@ def run_quant(args) -> int:
                   f"; median {c['median']:.3g} deg = {c['ratio']:.3g}x W=32's "
                   f"{c['median_ref']:.3g}{vs20}")
     title = (f"PointNetLK fixed point vs number format, ModelNet40 {args.split} classes "
-             f"({_shapes(samples)}, N = {args.num_points}); trained on {half}")
+             f"({_shapes(samples)}, N = {args.num_points}"
+             f"{_protocol_note(args.protocol, _protocol(args).settings())}); trained on {half}")
     sel = [a for a in angles if a in (10, 30, 45, 50, 60, 70, 90)] or angles
     png = plot_errors_vs_bits(summary, bits, sel, None if args.no_float else "pointnetlk-float",
                               out / f"{stem}.png", title,

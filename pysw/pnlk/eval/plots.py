@@ -145,8 +145,8 @@ def plot_errors_vs_bits(summary: dict, bits: list[int], angles: list[float], flo
                     if i == 0:
                         ax.annotate(label, (wa, max(v, FLOOR[what])), fontsize=7,
                                     textcoords="offset points", xytext=(4, -10 - 8 * (j % 2)))
-        ax.set_xlabel("word width W or W_a [bits] (lines: uniform, F = W/2 - 1; stars: mixed "
-                      "formats, weights W_w)")
+        ax.set_xlabel("word width W or W_a [bits]\n(lines: uniform, F = W/2 - 1; stars: mixed "
+                      "formats, weights W_w)")    # two lines: one is wider than the panel
         ax.set_xticks(sorted(set(bits) | {wa for _, _, wa in mixed}))
         ax.set_ylabel(unit)
         ax.set_yscale("log")
