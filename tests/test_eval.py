@@ -172,6 +172,34 @@ def test_eval_rtl_rows_on_their_subset(tmp_path, data_dir, monkeypatch, capsys):
     assert "pointnetlk-rtl-w32 vs pointnetlk-fixed-w32: 1/1 identical transforms" in out
 
 
+def test_eval_rtl_method_is_compared_with_its_fixed_twin(tmp_path, data_dir, monkeypatch, capsys):
+    """--rtl-method picks the rtl method's Jacobian and stopping rule; the rtl rows are compared
+    with the fixed method of the same options, not with plain fixed32."""
+    from pnlk import backends
+    from pnlk.cli import main
+
+    monkeypatch.setitem(backends._REGISTRY, "rtl", f"{__name__}:StandInRtl")
+    rc = main(["eval", "accuracy", "--samples", "2", "--angles", "10,30", "--num-points", "128",
+               "--methods", "fixed32,fixed32:analytic:resolution", "--rtl",
+               "--rtl-method", "rtl32:analytic:resolution", "--rtl-pairs", "2", "--rtl-angles", "30",
+               "--max-iter", "5", "--out-dir", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert rc == 0
+    _, rows = read_csv(tmp_path / "accuracy_unseen.csv")
+    rtl = [r for r in rows if r["method"] == "pointnetlk-rtl-w32-analytic-resolution"]
+    assert len(rtl) == 2 and {r["angle_deg"] for r in rtl} == {"30"}
+    assert all(r["template_calls"] == "1" for r in rtl)            # the analytic Jacobian
+    assert ("pointnetlk-rtl-w32-analytic-resolution vs pointnetlk-fixed-w32-analytic-resolution: "
+            "2/2 identical transforms") in out
+    assert "pointnetlk-rtl-w32-analytic-resolution vs pointnetlk-fixed-w32: " not in out
+    rc = main(["eval", "accuracy", "--samples", "1", "--angles", "30", "--num-points", "128",
+               "--methods", "fixed32", "--rtl", "--rtl-method", "rtl32:analytic:resolution",
+               "--rtl-pairs", "1", "--rtl-angles", "30", "--max-iter", "5", "--out-dir", str(tmp_path / "b")])
+    assert rc == 0
+    assert ("rtl32:analytic:resolution vs fixed32:analytic:resolution: not compared (add "
+            "fixed32:analytic:resolution to --methods)") in capsys.readouterr().out
+
+
 @pytest.mark.sim
 @pytest.mark.slow
 def test_eval_rtl_backend(tmp_path, data_dir):
@@ -282,6 +310,8 @@ def test_cycle_model_of_the_paper_core():
     (["eval", "accuracy", "--angles", "10,200"], "angles must be in [0, 180]"),
     (["eval", "accuracy", "--angles", "10,10"], "repeated values"),
     (["eval", "accuracy", "--angles", "10", "--rtl", "--rtl-angles", "30"], "are not among --angles"),
+    (["eval", "accuracy", "--rtl-method", "rtl32"], "--rtl-method needs --rtl"),
+    (["eval", "accuracy", "--rtl", "--rtl-method", "fixed32"], "--rtl-method: an rtl method"),
     (["eval", "quant", "--bits", "12,32"], "method 'fixed12': W must be in 16..32"),
     (["eval", "quant", "--bits", "x"], "expected comma-separated integers"),
     (["eval", "accuracy", "--samples", "0"], "at least 1"),

@@ -36,8 +36,13 @@ def add_parser(sub) -> None:
                         "(kd-tree), icp-brute, icp-centered (kd-tree ICP from the centroid "
                         "alignment); rtl with --rtl (default float,fixed32,fixed20,icp,icp-centered)")
     a.add_argument("--rtl", action="store_true",
-                   help="also run PointNetLK on the rtl backend (W=32, Verilator), on the subset "
-                        "--rtl-pairs x --rtl-angles; fails with a message if it cannot start")
+                   help="also run PointNetLK on the rtl backend (Verilator; --rtl-method), on the "
+                        "subset --rtl-pairs x --rtl-angles; fails with a message if it cannot start")
+    a.add_argument("--rtl-method", default=None, metavar="KEY",
+                   help="rtl: the method the rtl backend runs, rtl<W> or rtl-<format>, optionally "
+                        ":JACOBIAN[:STOP] (e.g. rtl32:analytic:resolution); it is compared with "
+                        "its fixed twin (fixed32:analytic:resolution) where --methods has it "
+                        "(default rtl32)")
     a.add_argument("--rtl-pairs", default="2", metavar="K",
                    help="rtl: the first K samples, or 'all' (default 2); first repeat only")
     a.add_argument("--rtl-angles", default="10,30,50",
@@ -251,6 +256,14 @@ def _run_pairs(args, methods, weights, pairs, subsets=None, short=None, journal=
     return rows, counts
 
 
+def _fixed_twin(rtl):
+    """The fixed-point method that computes what the rtl method ``rtl`` computes, bit for bit:
+    the same format, Jacobian and stopping rule on the C++-free model of the core."""
+    from ..eval import parse_method
+
+    return parse_method("fixed" + rtl.key[len("rtl"):])
+
+
 def _shapes(samples) -> str:
     return f"{len(samples)} shape{'' if len(samples) == 1 else 's'}"
 
@@ -312,6 +325,8 @@ def run_accuracy(args) -> int:
     methods = parse_methods(args.methods)
     if any(m.backend == "rtl" for m in methods):
         raise InputError("give the rtl backend with --rtl (it runs on a subset: --rtl-pairs, --rtl-angles)")
+    if args.rtl_method is not None and not args.rtl:
+        raise InputError("--rtl-method needs --rtl")
     rtl_pairs = None  # all
     if args.rtl and args.rtl_pairs != "all":
         try:
@@ -332,7 +347,10 @@ def run_accuracy(args) -> int:
     if args.rtl:
         from ..eval import parse_method
 
-        rtl = parse_method("rtl32")
+        rtl = parse_method(args.rtl_method or "rtl32")
+        if rtl.backend != "rtl":
+            raise InputError(f"--rtl-method: an rtl method (rtl32, rtl32:analytic:resolution, "
+                             f"rtl-<format>), got {args.rtl_method!r}")
         methods.append(rtl)
         keep = {s.name for s in samples[:rtl_pairs]}
         subsets[rtl.name] = lambda p: p.sample.name in keep and p.angle in rtl_angles and p.repeat == 0
@@ -365,7 +383,8 @@ def run_accuracy(args) -> int:
                  and summary[(lk[0].name, a)]["rot_median"] < summary[(icp[0].name, a)]["rot_median"]]
         print(f"{lk[0].key} has the lower median rotation error than {icp[0].key} at theta = "
               f"{', '.join(f'{a:g}' for a in ahead) or 'none'}")
-    for a_, b_ in (("pointnetlk-fixed-w32", "pointnetlk-rtl-w32"),
+    twin = _fixed_twin(rtl) if args.rtl else None
+    for a_, b_ in (*([(twin.name, rtl.name)] if twin else []),
                    ("pointnetlk-fixed-w32", "pointnetlk-fixed-w20"),
                    ("pointnetlk-float", "pointnetlk-fixed-w32")):
         c = compare_transforms(rows, a_, b_)
@@ -376,8 +395,8 @@ def run_accuracy(args) -> int:
             print(f"{b_} vs {a_}: {c['identical']}/{c['pairs']} identical transforms, same iterations "
                   f"{c['iterations_equal']}/{c['pairs']}, max |d rot err| {c['max_d_rot']:.3g} deg, "
                   f"max |d trans err| {c['max_d_trans']:.3g}")
-    if args.rtl and "pointnetlk-fixed-w32 vs pointnetlk-rtl-w32" not in extra:
-        print("rtl vs fixed32: not compared (add fixed32 to --methods)")
+    if args.rtl and f"{twin.name} vs {rtl.name}" not in extra:
+        print(f"{rtl.key} vs {twin.key}: not compared (add {twin.key} to --methods)")
     protocol = _protocol(args)
     title = _accuracy_title(args.split, len(samples), args.num_points, half, protocol.name,
                             protocol.settings())
