@@ -48,13 +48,10 @@ def _int(value, what: str) -> int:
     return int(value)
 
 
-@dataclass(frozen=True)
-class IntFormat:
-    """One integer word format: ``bits``-bit two's complement q read as q / 2**frac.
-
-    The format of one layer's weights (:meth:`FixedPoint.weight_format`); no range rules of its
-    own beyond bits >= 2 and frac >= 0.
-    """
+class _Word:
+    """The integer word of ``bits``-bit two's complement q read as q / 2**frac: its range, scale
+    and reading as reals (shared by :class:`IntFormat` and, for the activations,
+    :class:`FixedPoint`)."""
 
     bits: int
     frac: int
@@ -86,6 +83,18 @@ class IntFormat:
         """Read integers as reals, q / 2**F."""
         return np.asarray(q, dtype=np.float64) / self.scale
 
+
+@dataclass(frozen=True)
+class IntFormat(_Word):
+    """One integer word format: ``bits``-bit two's complement q read as q / 2**frac.
+
+    The format of one layer's weights (:meth:`FixedPoint.weight_format`); no range rules of its
+    own beyond bits >= 2 and frac >= 0.
+    """
+
+    bits: int
+    frac: int
+
     def __str__(self) -> str:
         return f"W={self.bits},F={self.frac}"
 
@@ -113,7 +122,7 @@ SPEC_HELP = ("W or WfF for the uniform format (20, 20f9); aWA[fFA]wWW[fF1-F2-...
 
 
 @dataclass(frozen=True)
-class FixedPoint:
+class FixedPoint(_Word):
     """The number formats of a datapath (docs/fixed_point.md).
 
     ``bits``, ``frac``: the activation format W_a, F_a (input coordinates, hidden outputs,
@@ -211,37 +220,12 @@ class FixedPoint:
 
     # -- the activation format ----------------------------------------------------------------
 
-    @property
-    def qmin(self) -> int:
-        return -(1 << (self.bits - 1))
-
-    @property
-    def qmax(self) -> int:
-        return (1 << (self.bits - 1)) - 1
-
-    @property
-    def scale(self) -> float:
-        """2**F_a: the integer that represents 1.0."""
-        return float(1 << self.frac)
-
-    @property
-    def lsb(self) -> float:
-        """The real value of one activation LSB, 2**-F_a."""
-        return 1.0 / self.scale
-
-    @property
-    def max_real(self) -> float:
-        """Largest representable activation."""
-        return self.qmax / self.scale
+    # qmin, qmax, scale (2**F_a), lsb, max_real and to_real come from _Word
 
     def quantize(self, values: np.ndarray) -> tuple[np.ndarray, int]:
         """Round half to even and saturate to the activation format; returns (int64 array,
         number of saturated values)."""
         return quantize(values, self)
-
-    def to_real(self, q: np.ndarray) -> np.ndarray:
-        """Read activation integers as reals, q / 2**F_a."""
-        return np.asarray(q, dtype=np.float64) / self.scale
 
     # -- names --------------------------------------------------------------------------------
 
@@ -655,7 +639,7 @@ def _affine_block(weights, folded, qnet: QuantizedNet, x: np.ndarray) -> tuple[n
     flt = np.zeros_like(x)
     last = len(folded.weights) - 1
     for l, (layer, w, b) in enumerate(zip(weights.layers, folded.weights, folded.biases)):
-        w_hat = np.asarray(qnet.weights[l], dtype=np.float64) / qnet.weight_format(l).scale
+        w_hat = qnet.weight_format(l).to_real(qnet.weights[l])
         dw = w_hat - w
         db = fmt.to_real(qnet.biases[l]) - b
         awh, adw = np.abs(w_hat), np.abs(dw)
@@ -713,7 +697,7 @@ def _interval_block(weights, folded, qnet: QuantizedNet, x: np.ndarray) -> tuple
     err = np.abs(fmt.to_real(qnet.quantize_points(x)[0]) - x) * pad
     flt = np.zeros_like(x)
     for l, (layer, w, b) in enumerate(zip(weights.layers, folded.weights, folded.biases)):
-        w_hat = np.asarray(qnet.weights[l], dtype=np.float64) / qnet.weight_format(l).scale
+        w_hat = qnet.weight_format(l).to_real(qnet.weights[l])
         dw = np.abs(w_hat - w) * pad
         db = np.abs(fmt.to_real(qnet.biases[l]) - b) * pad
         flt_pre = _float64_term(layer, weights.bn_eps, w, b, x, flt)
