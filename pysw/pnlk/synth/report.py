@@ -155,29 +155,36 @@ def engines_of(config) -> list[dict]:
     return out
 
 
-def _flat_cells(modules: dict, module: str, _seen=()) -> dict[str, int]:
-    """The cells of ``module`` with every submodule instance replaced by that module's cells."""
+def _instances(modules: dict, module: str, _seen=()) -> dict[str, int]:
+    """``module`` (once) and every module below it, with how many instances of each it holds."""
     if module in _seen:
         raise SynthesisError(f"module {module} instantiates itself")
-    out: dict[str, int] = {}
+    out = {module: 1}
     for k, v in modules[module].get("num_cells_by_type", {}).items():
-        k, v = _plain(k), int(v)
+        k = _plain(k)
         if k in modules:
-            for kk, vv in _flat_cells(modules, k, _seen + (module,)).items():
-                out[kk] = out.get(kk, 0) + vv * v
-        else:
-            out[k] = out.get(k, 0) + v
+            for sub, n in _instances(modules, k, _seen + (module,)).items():
+                out[sub] = out.get(sub, 0) + n * int(v)
+    return out
+
+
+def _flat_cells(modules: dict, module: str) -> dict[str, int]:
+    """The cells of ``module`` with every submodule instance replaced by that module's cells."""
+    out: dict[str, int] = {}
+    for m, n in _instances(modules, module).items():
+        for k, v in modules[m].get("num_cells_by_type", {}).items():
+            k = _plain(k)
+            if k not in modules:
+                out[k] = out.get(k, 0) + int(v) * n
     return out
 
 
 def _flat_memories(modules: dict, memmap: dict, module: str) -> dict[tuple[str, str], int]:
     """The memories mapped in ``module`` and in its submodules, times their instances."""
-    out = dict(memmap.get(module, {}))
-    for k, v in modules[module].get("num_cells_by_type", {}).items():
-        k = _plain(k)
-        if k in modules:
-            for key, n in _flat_memories(modules, memmap, k).items():
-                out[key] = out.get(key, 0) + n * int(v)
+    out: dict[tuple[str, str], int] = {}
+    for m, n in _instances(modules, module).items():
+        for key, c in memmap.get(m, {}).items():
+            out[key] = out.get(key, 0) + c * n
     return out
 
 
