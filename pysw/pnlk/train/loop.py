@@ -566,7 +566,8 @@ def train(cfg: TrainConfig, resume: bool = False, export: str | os.PathLike | No
     if export is not None and finished:
         dst = Path(export)
         dst.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(result.files["model"], dst)
+        if dst.resolve() != Path(result.files["model"]).resolve():   # --export OUT/model.npz
+            shutil.copyfile(result.files["model"], dst)
         result.files["export"] = dst
         log(f"exported the weights to {dst}")
     return result
