@@ -31,11 +31,11 @@ help:
 	@echo "make regmap      regenerate rtl/hls/docs files from pysw/pnlk/hw/regmap.json"
 	@echo "make bench       print the benchmarks (registration time and extractor calls vs N)"
 	@echo "make bench-sim   co-simulation speed vs raw Verilator (CONFIG=..., BENCH_SIM_ARGS=...)"
-	@echo "make train       train the default model on the CPU (~45 min) into pysw/pnlk/data/"
-	@echo "make train-real  fine-tune it on realistic pairs into build/train-real (experimental)"
+	@echo "make train       train the same-points model on the CPU (~45 min) into pysw/pnlk/data/"
+	@echo "make train-real  fine-tune it on realistic pairs into the packaged default model"
 	@echo "make eval        reproduce the paper's figures into docs/figures (~45 min)"
 	@echo "make eval-latency PointNetLK's stopping rules and Jacobians on the eval sets (~2 h)"
-	@echo "make eval-rtl    the unseen accuracy figure with the rtl backend on all 209 pairs (hours)"
+	@echo "make eval-rtl    the unseen accuracy figure with the rtl backend on all 209 pairs (~1 h)"
 	@echo "make eval-real   accuracy on realistic inputs (resampled, noisy, partial, bunny scans)"
 
 venv: $(STAMP)
@@ -130,25 +130,32 @@ bench-sim: $(STAMP)
 TRAIN_ARGS ?=
 train: $(STAMP)
 	$(PNLK) train --out build/train --resample 0 --noise 0 --outliers 0 --partial 0 \
-	  --loss squared --export pysw/pnlk/data/pointnetlk_default.npz $(TRAIN_ARGS)
+	  --loss squared --export pysw/pnlk/data/pointnetlk_samepoints.npz $(TRAIN_ARGS)
 	@mkdir -p docs/figures && cp build/train/loss.png docs/figures/training_loss.png
 
-# Realistic fine-tuning (docs/training.md): from the packaged model, PointNetLK on pairs whose
-# source is an independent sample of the shape with noise, outliers and partial views, into
-# build/train-real/model.npz. Not the packaged model: it has not yet beaten it (docs/results.md).
+# The packaged default model (docs/training.md): stage 2 again, from the same-points model of
+# `make train`, for 4 epochs on realistic pairs (every source an independent sample of the shape,
+# with noise, outliers and 10% partial views: pnlk train's defaults), one torch thread so that
+# the run is deterministic. About 20 minutes on 2 cores.
 TRAIN_REAL_ARGS ?=
 train-real: $(STAMP)
-	$(PNLK) train --out build/train-real --init pysw/pnlk/data/pointnetlk_default.npz \
-	  --cls-epochs 0 --lk-epochs 3 --lk-lr 3e-4 --export build/train-real/model.npz $(TRAIN_REAL_ARGS)
+	$(PNLK) train --out build/train-real --init pysw/pnlk/data/pointnetlk_samepoints.npz \
+	  --cls-epochs 0 --lk-epochs 4 --lk-lr 3e-4 --threads 1 \
+	  --export pysw/pnlk/data/pointnetlk_default.npz $(TRAIN_REAL_ARGS)
 	@mkdir -p docs/figures && cp build/train-real/loss.png docs/figures/training_loss_real.png
 
 # The paper's figures and the tables of docs/results.md, written to docs/figures: accuracy on the
 # unseen and the seen class half (with the rtl backend on a subset), the word-width sweep and
-# time vs N with the RTL projection. EVAL_ARGS are added to the two accuracy runs.
+# time vs N with the RTL projection. The unseen run also has PointNetLK with the analytic
+# Jacobian and the resolution stopping rule (the core's arg-max reply), on fixed W=32 and on the
+# rtl backend. EVAL_ARGS are added to the two accuracy runs.
 EVAL_ARGS ?=
 FIGURES  := docs/figures
+UNSEEN_METHODS := float,fixed32,fixed20,icp,icp-centered,fixed32:analytic:resolution
+RTL_METHOD     := rtl32:analytic:resolution
 eval: $(STAMP)
-	$(PNLK) eval accuracy --split unseen --rtl --out-dir $(FIGURES) $(EVAL_ARGS)
+	$(PNLK) eval accuracy --split unseen --methods $(UNSEEN_METHODS) --rtl --rtl-method $(RTL_METHOD) \
+	  --out-dir $(FIGURES) $(EVAL_ARGS)
 	$(PNLK) eval accuracy --split seen --samples 8 --out-dir $(FIGURES) $(EVAL_ARGS)
 	$(PNLK) eval quant --split unseen --samples 6 --out-dir $(FIGURES)
 	$(PNLK) bench time --rtl --out-dir $(FIGURES)
@@ -161,13 +168,14 @@ eval-latency: $(STAMP)
 	$(PNLK) eval variants --split unseen --backend float --stops xtol --out-dir $(FIGURES)
 	$(PNLK) eval variants --split seen --samples 8 --backend fixed32 --variants $(VARIANTS_FIXED) --out-dir $(FIGURES)
 	$(PNLK) eval variants --split seen --samples 8 --backend float --stops xtol --out-dir $(FIGURES)
-# The unseen-split accuracy figure with the rtl backend on every pair (209 pairs, each about 27
-# extractions of 527k simulated cycles: about 4.5 CPU hours, on a local Dask cluster of
-# EVAL_RTL_WORKERS processes). Interrupted, it goes on where it stopped (--resume).
+# The unseen-split accuracy figure of `make eval` with the rtl backend on every pair (209 pairs,
+# each 5-20 extractions of 527k simulated cycles, about 30 s here), on a local Dask cluster of
+# EVAL_RTL_WORKERS processes: about an hour on 2 cores. It writes the same files as the first
+# run of `make eval`. Interrupted, it goes on where it stopped (--resume).
 EVAL_RTL_WORKERS ?= 2
 eval-rtl: $(STAMP)
-	$(PNLK) eval accuracy --split unseen --rtl --rtl-pairs all --rtl-angles all \
-	  --workers $(EVAL_RTL_WORKERS) --resume --out-dir $(FIGURES) $(EVAL_ARGS)
+	$(PNLK) eval accuracy --split unseen --methods $(UNSEEN_METHODS) --rtl --rtl-method $(RTL_METHOD) \
+	  --rtl-pairs all --rtl-angles all --workers $(EVAL_RTL_WORKERS) --resume --out-dir $(FIGURES) $(EVAL_ARGS)
 # Realistic inputs (docs/results.md): the source an independent sample of the shape, then with
 # noise and outliers, then a one-sided partial view, on the unseen half with 3 pairs per shape
 # and angle (rtl on one shape at two angles), and the Stanford Bunny scan pairs.

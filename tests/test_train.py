@@ -138,7 +138,9 @@ def test_tiny_training_with_resume(tmp_path, data_dir, pnlk_here):
     _png_ok(split / "loss.png")
 
     straight = tmp_path / "straight"
-    pnlk_here("train", "--out", straight, *tiny())
+    # --export onto the run's own model.npz is a no-op copy, not an error
+    r = pnlk_here("train", "--out", straight, "--export", straight / "model.npz", *tiny())
+    assert f"exported the weights to {straight / 'model.npz'}" in r.stdout
     a, b = load_weights(split / "exported.npz"), load_weights(straight / "model.npz")
     assert a.widths == DEFAULT_WIDTHS
     assert a.meta["source"] == "pnlk train" and a.meta["config"]["lk_epochs"] == 2
@@ -185,6 +187,24 @@ def test_packaged_default_model():
     assert w.layers[4].weight.dtype == np.float64          # ... read as float64
     print(f"\npackaged model: {path.stat().st_size:,} bytes, trained {w.meta['trained_s']:.0f} s, "
           f"final {w.meta['final']}")
+
+
+def test_packaged_models_are_the_two_steps_of_training():
+    """The default model is `make train-real`'s fine-tune (stage 2 only, realistic pairs) of the
+    same-points model that `make train` makes, which is packaged too (docs/training.md)."""
+    same_path = default_weights_path().with_name("pointnetlk_samepoints.npz")
+    assert same_path.is_file(), f"{same_path} is missing: run `make train`"
+    same, real = load_weights(same_path), load_weights(None)
+    assert same.widths == real.widths == DEFAULT_WIDTHS
+    sc, rc = same.meta["config"], real.meta["config"]
+    assert sc["cls_epochs"] > 0 and sc.get("resample", 0) == 0          # trained from scratch
+    assert rc["cls_epochs"] == 0 and rc["init"] and rc["resample"] == 1.0 and rc["noise"] > 0
+    # the fine-tune keeps the BatchNorm statistics of its start (frozen in stage 2) ...
+    for a, b in zip(same.layers, real.layers):
+        np.testing.assert_array_equal(a.bn_mean, b.bn_mean)
+        np.testing.assert_array_equal(a.bn_var, b.bn_var)
+    # ... and changed the weights
+    assert any(not np.array_equal(a.weight, b.weight) for a, b in zip(same.layers, real.layers))
 
 
 def test_register_without_weights_uses_default_model(tmp_path, data_dir):
