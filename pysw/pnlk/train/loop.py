@@ -44,9 +44,11 @@ _KEY_CLS, _KEY_LK, _KEY_TWIST, _KEY_VAL = 0, 1, 2, 9
 
 @dataclass
 class TrainConfig:
-    """Every setting of a training run. The defaults are the shipped model's but for stage 2's
-    pairs and loss (``resample`` ... ``loss``), which default to realistic pairs and the ``norm``
-    loss; the shipped model was trained with them at 0 and ``squared`` (``make train``)."""
+    """Every setting of a training run. The defaults are those of the packaged same-points
+    model (``make train``, ``pointnetlk_samepoints.npz``) but for stage 2's pairs and loss
+    (``resample`` ... ``loss``), which default to realistic pairs and the ``norm`` loss; that
+    model was trained with them at 0 and ``squared``. The packaged default model is its stage-2
+    fine-tune with these defaults (``make train-real``, docs/training.md)."""
 
     out: str = "build/train"
     seed: int = 0
