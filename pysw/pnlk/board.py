@@ -51,6 +51,12 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
                         "board's Cortex-A53 by `pnlk bench time` (docs/results.md) (default)")
     p.add_argument("--stop", choices=("auto", "xtol", "resolution"), default="auto",
                    help="stopping rule (auto: the format's resolution on the core)")
+    p.add_argument("--passes", choices=("auto", "all", "winners"), default="auto",
+                   help="which points the LK passes extract: all, or winners (after a pass "
+                        "over the whole source, only the points its max-pool selected, and the "
+                        "loop stops on a whole pass only); auto = winners where the core has "
+                        "the arg-max reply, else all: the fastest on the board by `pnlk bench "
+                        "time` (docs/results.md) (default)"),
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--cpu-backend", default="float", choices=("float", "fixed"),
                    help="the CPU run the speed-up is measured against (default float)")
@@ -125,15 +131,16 @@ def run(args) -> int:
 
         fmt = fpga.fmt  # resolved for the model: the CPU run uses the very same integers
         jac = board_jacobian(args.jacobian, fpga.has_argmax)
-        print(f"[board] Jacobian: {jac}" + (" (auto: the board's choice by the projection of "
-              "pnlk bench time; the simulation's evaluations default to analytic, which "
-              "simulates 3 fewer extractions)" if args.jacobian == "auto" else ""))
+        passes = board_passes(args.passes, fpga.has_argmax)
+        print(f"[board] Jacobian: {jac}, passes: {passes}"
+              + (" (auto: the board's choice by the projection of pnlk bench time)"
+                 if "auto" in (args.jacobian, args.passes) else ""))
         stages = stages_from_args(args)
         on_core = (method_for("pynq", fmt) if not fmt.is_uniform
-                   else parse_method(f"pynq{fmt.bits}")).with_options(jac, args.stop)
+                   else parse_method(f"pynq{fmt.bits}")).with_options(jac, args.stop, passes)
         on_cpu = (parse_method("float") if args.cpu_backend == "float" else (
             method_for("fixed", fmt) if not fmt.is_uniform
-            else parse_method(f"fixed{fmt.bits}"))).with_options(jac, args.stop)
+            else parse_method(f"fixed{fmt.bits}"))).with_options(jac, args.stop, passes)
         on_core, on_cpu = on_core.with_stages(stages), on_cpu.with_stages(stages)
         uniform_frac = {"frac": fmt.frac} if on_cpu.bits and fmt.is_uniform else {}
         cpu = on_cpu.create_backend(fpga.weights, **uniform_frac)
@@ -183,6 +190,14 @@ def board_jacobian(choice: str, has_argmax: bool) -> str:
     if choice != "auto":
         return choice
     return "hybrid" if has_argmax else "backward"
+
+
+def board_passes(choice: str, has_argmax: bool) -> str:
+    """The passes the board runs: ``choice``, or for ``auto`` the fastest on the board by the
+    projection (``winners`` needs the core's arg-max reply; ``all`` otherwise)."""
+    if choice != "auto":
+        return choice
+    return "winners" if has_argmax else "all"
 
 
 def main(argv: list[str] | None = None) -> int:

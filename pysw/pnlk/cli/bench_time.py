@@ -142,11 +142,12 @@ def _core(args, weights, methods):
 
 
 def _report_pairs(stats: list[dict], path: str) -> None:
+    w = max([44] + [len(st["method"]) for st in stats])
     print(f"\n  every registration of {path}, projected with a new template [ms]:")
-    print(f"    {'method':<44} {'pairs':>5} {'registered':>10} {'calls':>6} {'mean':>7} "
+    print(f"    {'method':<{w}} {'pairs':>5} {'registered':>10} {'calls':>6} {'mean':>7} "
           f"{'median':>7} {'max':>7} {'host':>6}  (theta <= 60: registered, mean)")
     for st in stats:
-        print(f"    {st['method']:<44} {st['pairs']:5d} {st['registered']:10d} "
+        print(f"    {st['method']:<{w}} {st['pairs']:5d} {st['registered']:10d} "
               f"{st['calls_mean']:6.2f} {st['mean_ms']:7.2f} {st['median_ms']:7.2f} "
               f"{st['max_ms']:7.2f} {st['host_mean_ms']:6.2f}  ({st['registered_le60']}/"
               f"{st['pairs_le60']}, {st['mean_le60_ms']:.2f})")
@@ -244,7 +245,7 @@ def _report_breakdown(pr, core, clock_mhz: float, iface, breakdown_n: int) -> No
     from ..eval.timing import extraction_s
 
     print(f"  per part at N = {breakdown_n} [ms]:")
-    print(f"    {'part':<36} {'calls':>5} {'each: core':>11} {'DMA+':>7} {'host':>7} "
+    print(f"    {'part':<36} {'calls':>5} {'core/call':>11} {'DMA+':>7} {'host':>7} "
           f"{'total':>9} {'host x86':>9}")
     parts = pr.parts()
     for kind, what in (("template", "template and its Jacobian"
@@ -252,8 +253,10 @@ def _report_breakdown(pr, core, clock_mhz: float, iface, breakdown_n: int) -> No
                        ("passes", "passes (one extraction each)"),
                        ("host", "LK loop on the host")):
         v = parts[kind]
-        each = ((pr.template_core_s, pr.template_dma_s) if kind == "template"
-                else (pr.core_s, pr.dma_s) if kind == "passes" else None)
+        # per call, the mean over the part's extractions (their sizes differ with
+        # passes="winners", and the template's first carries the arg-max reply)
+        each = ((v["core_s"] / v["calls"], v["dma_s"] / v["calls"])
+                if kind != "host" and v["calls"] else None)
         cells = (f"{v['calls']:5d} {1e3 * each[0]:11.3f} {1e3 * each[1]:7.3f}" if each
                  else f"{'-':>5} {'-':>11} {'-':>7}")
         print(f"    {what:<36} {cells} {1e3 * v['host_s']:7.3f} {1e3 * v['total_s']:9.3f} "

@@ -117,9 +117,10 @@ def _variants_parser(esub) -> None:
                    help="comma-separated: backward, central, analytic (default all three)")
     v.add_argument("--stops", default="xtol,resolution",
                    help="comma-separated stopping rules: xtol, resolution (default both)")
-    v.add_argument("--variants", default=None, metavar="JAC:STOP,...",
+    v.add_argument("--variants", default=None, metavar="JAC:STOP[:PASSES],...",
                    help="instead of every combination of --jacobians and --stops, these "
-                        "(e.g. backward:xtol,backward:resolution,analytic:resolution)")
+                        "(e.g. backward:xtol,analytic:resolution,hybrid:resolution:winners; "
+                        "PASSES all or winners, docs/registration.md)")
     v.add_argument("--name", default=None,
                    help="file stem in --out-dir (default variants_<split>, or _<backend> added "
                         "for a backend other than fixed32)")

@@ -8,7 +8,7 @@ from .common import add_backend_options
 
 def add_parser(sub) -> None:
     from ..registration import DEFAULT_MAX_ITER, JACOBIANS, NN_METHODS
-    from ..registration.lk import STOP_RULES
+    from ..registration.lk import PASSES, STOP_RULES
 
     p = sub.add_parser(
         "register", help="register a source cloud onto a template (PointNetLK or ICP)",
@@ -38,6 +38,10 @@ def add_parser(sub) -> None:
                         "finite differences, analytic (none: the template's extraction also "
                         "returns the max-pool's arg-max) or hybrid (3: translations, rotation "
                         "columns by the arg-max lever arms); default backward")
+    p.add_argument("--passes", choices=PASSES, default="all",
+                   help="PointNetLK passes: all (every pass extracts the whole source; default) "
+                        "or winners (after a whole pass with the arg-max, only the points it "
+                        "selected; the loop stops on a whole pass; docs/registration.md)")
     p.add_argument("--delta", type=float, default=1e-2,
                    help="PointNetLK finite-difference step (default 1e-2)")
     p.add_argument("--num-points", type=int, default=None, metavar="N",
@@ -76,7 +80,8 @@ def run(args) -> int:
     if args.method == "pointnetlk":
         with backends.create(args.backend, args.weights, **config) as be:
             backend_desc = be.describe()
-            method = parse_method(backend_method_key(args)).with_options(args.jacobian, args.stop)
+            method = parse_method(backend_method_key(args)).with_options(args.jacobian, args.stop,
+                                                                          args.passes)
             method = method.with_stages(stages_from_args(args))
             stages = "".join(f" + {s}" for s in method.stages.names)
             rep = register_pair(pair, method, be,

@@ -20,6 +20,7 @@ import numpy as np
 from ..errors import InputError, PnlkError
 from ..registration import DEFAULT_MAX_ITER
 from ..registration.methods import Method, method_from_name, parse_method, parse_methods
+from ..registration.result import format_extractions
 from .pairs import EvalPair
 
 __all__ = ["COLUMNS", "Journal", "Method", "Runner", "compare_transforms", "method_from_name", "parse_method",
@@ -29,12 +30,14 @@ __all__ = ["COLUMNS", "Journal", "Method", "Runner", "compare_transforms", "meth
 #: in unit-cube units; time_* in seconds; core_cycles only for the rtl backend; protocol and
 #: repeat say how the pair was made, pnlk.eval.pairs; a pipeline's candidate kept, its fine
 #: stage's passes, the source points its cleaning removed and its host work around PointNetLK
-#: in floating-point operations and nearest-neighbour queries, pnlk.registration.pipeline).
+#: in floating-point operations and nearest-neighbour queries, pnlk.registration.pipeline;
+#: extractions: the points of each extraction, template first, with ``a`` where the reply carried
+#: the arg-max, pnlk.registration.result.format_extractions).
 COLUMNS = ("split", "class", "sample", "points_from", "angle_deg", "method", "rot_err_deg",
            "trans_err", "iterations", "converged", "extractor_calls", "time_s",
            "time_features_s", "time_other_s", "core_cycles", "stop", "template_calls",
            "source_calls", "protocol", "repeat", "kept", "fine_iterations", "outliers_removed",
-           "host_flops", "nn_queries")
+           "host_flops", "nn_queries", "extractions")
 
 
 def read_csv(path: str | os.PathLike) -> list[dict]:
@@ -124,6 +127,7 @@ class Runner:
                 "fine_iterations": res.fine_iterations, "outliers_removed": res.outliers_removed,
                 "host_flops": sum(o.flops for o in res.ops.values()),
                 "nn_queries": sum(o.nn_queries for o in res.ops.values()),
+                "extractions": format_extractions(res.extractions),
                 "_transform": res.transform}
 
 

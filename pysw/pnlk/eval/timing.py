@@ -122,6 +122,7 @@ def measure(methods, weights, cloud, sizes, angle: float = 30.0, seed: int = 0, 
                        "host_template_s": best.template_time_s - best.template_features_s,
                        "_host_calls": list(best.host_calls),
                        "_template_host_calls": list(best.template_host_calls),
+                       "_extractions": list(best.extractions),
                        "rot_err_deg": registration_errors(best.transform, T_gt)[0],
                        "cycles_per_extraction": None, "cycle_source": "", "clock_mhz": None,
                        "note": "wall clock on this CPU", "_wall_s": time.perf_counter() - t0}
@@ -251,6 +252,10 @@ class Projection:
     dma_s: float = 0.0
     template_core_s: float = 0.0
     template_dma_s: float = 0.0
+    #: (core, DMA) seconds of the template's and of the passes' extractions, summed over their
+    #: sizes where the registration recorded them (passes="winners" extracts fewer points)
+    template_sized: tuple | None = None
+    source_sized: tuple | None = None
 
     @property
     def calls(self) -> int:
@@ -266,14 +271,18 @@ class Projection:
         # hybrid Jacobian's three translated ones are plain
         n_arg = 1 if self.argmax and self.template_calls else 0
         n_plain = self.template_calls - n_arg
+        t_core, t_dma = self.template_sized or (n_arg * self.template_core_s + n_plain * self.core_s,
+                                                n_arg * self.template_dma_s + n_plain * self.dma_s)
+        p_core, p_dma = self.source_sized or (self.source_calls * self.core_s,
+                                              self.source_calls * self.dma_s)
         t = {"calls": 0 if reused else self.template_calls,
-             "core_s": 0.0 if reused else n_arg * self.template_core_s + n_plain * self.core_s,
-             "dma_s": 0.0 if reused else n_arg * self.template_dma_s + n_plain * self.dma_s,
+             "core_s": 0.0 if reused else t_core,
+             "dma_s": 0.0 if reused else t_dma,
              "host_s": 0.0 if reused else priced(self.host_template),
              "host_x86_s": 0.0 if reused else self.template_calls * self.io_s
              + self.host_template_s}
-        p = {"calls": self.source_calls, "core_s": self.source_calls * self.core_s,
-             "dma_s": self.source_calls * self.dma_s, "host_s": priced(self.host_passes),
+        p = {"calls": self.source_calls, "core_s": p_core,
+             "dma_s": p_dma, "host_s": priced(self.host_passes),
              "host_x86_s": self.source_calls * self.io_s}
         h = {"calls": 0, "core_s": 0.0, "dma_s": 0.0, "host_s": priced(self.host_loop),
              "host_x86_s": self.host_lk_s}
@@ -328,7 +337,21 @@ def projection(core, ref: dict, clock_mhz: float, iface: Interface, io_s: float,
                     host_cpu.price([c for c in calls if c.kind not in EXTRACTION_KINDS]))
     pr.core_s, pr.dma_s = extraction_s(core, n, clock_mhz, iface, cycles=cyc)
     pr.template_core_s, pr.template_dma_s = extraction_s(core, n, clock_mhz, iface, argmax, tcyc)
+    sizes = list(ref.get("_extractions") or ())
+    if sizes:
+        known = {(n, False): cyc, (n, True): tcyc}      # measured where given, else the model
+        pr.template_sized = sized_s(core, sizes[:pr.template_calls], clock_mhz, iface, known)
+        pr.source_sized = sized_s(core, sizes[pr.template_calls:], clock_mhz, iface, known)
     return pr
+
+
+def sized_s(core, sizes, clock_mhz: float, iface: Interface,
+            known: dict | None = None) -> tuple[float, float]:
+    """(core seconds, DMA seconds beyond them) of the extractions ``sizes`` ((points, arg-max)
+    each); ``known`` maps a size to its measured cycles (else the cycle model)."""
+    parts = [extraction_s(core, n, clock_mhz, iface, a, (known or {}).get((n, a)))
+             for n, a in sizes]
+    return sum(c for c, _ in parts), sum(d for _, d in parts)
 
 
 def project(rows: list[dict], core, sizes, clock_mhz: float, refs: list[str],
@@ -394,7 +417,6 @@ def project_pairs(csv_path, core, weights, clock_mhz: float, iface: Interface,
     import json
     from pathlib import Path
 
-    from ..registration.lk import pass_host_calls, template_host_calls
     from ..registration.methods import method_from_name
     from .hostcpu import CORTEX_A53
 
@@ -416,13 +438,9 @@ def project_pairs(csv_path, core, weights, clock_mhz: float, iface: Interface,
         times, hosts, calls, ok, le60 = [], [], [], [], []
         for r in (x for x in rows if x["method"] == name):
             tc, sc = int(r["template_calls"]), int(r["source_calls"])
-            argmax = m.jacobian in ("analytic", "hybrid")
-            t_core = sum(extraction_s(core, n, clock_mhz, iface, argmax))
-            p_core = sum(extraction_s(core, n, clock_mhz, iface))
-            host = list(template_host_calls(m.jacobian, n, k, True, min(n, k), weights.widths))
-            host += pass_host_calls(n, k, sc, sc - (r["stop"] in ("xtol", "residual")), sc)
+            core_s, host = pair_work(core, m, r, n, k, clock_mhz, iface, weights.widths)
             h = host_cpu.total_s(host)
-            times.append(t_core + (tc - 1) * p_core + sc * p_core + h)
+            times.append(core_s + h)
             hosts.append(h)
             calls.append(tc + sc)
             ok.append(float(r["rot_err_deg"]) < 1.0)
@@ -436,3 +454,30 @@ def project_pairs(csv_path, core, weights, clock_mhz: float, iface: Interface,
                     "registered_le60": int(sum(o for o, l in zip(ok, le60) if l)),
                     "mean_le60_ms": 1e3 * float(t[le].mean()) if le.any() else float("nan")})
     return out
+
+
+def pair_work(core, method, row: dict, n: int, k: int, clock_mhz: float, iface: Interface,
+              widths) -> tuple[float, list]:
+    """(core and DMA seconds, host calls) of one registration of an eval CSV ``row`` with a new
+    template. With its ``extractions`` column (each extraction's points) the sizes are exact;
+    without it (an older CSV), every extraction is N points and the first arg-max one for the
+    analytic and hybrid Jacobians."""
+    from ..registration.lk import pass_host_calls, selections_of, template_host_calls
+    from ..registration.result import parse_extractions
+
+    tc, sc = int(row["template_calls"]), int(row["source_calls"])
+    updates = sc - (row["stop"] in ("xtol", "residual"))
+    argmax = method.jacobian in ("analytic", "hybrid")
+    sizes = parse_extractions(row.get("extractions") or "")
+    if not sizes:
+        sizes = [(n, argmax)] + [(n, False)] * (tc - 1 + sc)
+    if len(sizes) != tc + sc:
+        raise InputError(f"--pairs: a row of {row.get('method')} lists {len(sizes)} extractions "
+                         f"for {tc} + {sc} calls")
+    tmpl, passes = sizes[:tc], sizes[tc:]
+    core_s = sum(sized_s(core, sizes, clock_mhz, iface))
+    subset = method.jacobian == "hybrid" and len(tmpl) > 1 and tmpl[1][0] != n
+    m = tmpl[1][0] if subset else min(n, k)
+    host = list(template_host_calls(method.jacobian, n, k, True, m, widths, subset))
+    host += pass_host_calls(n, k, sc, updates, sc, sizes=passes, selections=selections_of(passes))
+    return core_s, host

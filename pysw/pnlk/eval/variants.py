@@ -21,16 +21,19 @@ def variant_methods(backend: str, jacobians: str = "backward,central,analytic",
     """The methods of ``backend`` with every Jacobian x stopping rule, or the ``variants``
     given as ``JACOBIAN:STOP,...``."""
     from ..registration import JACOBIANS
-    from ..registration.lk import STOP_RULES
+    from ..registration.lk import PASSES, STOP_RULES
 
     base = parse_method(backend)
     if base.kind != "lk" or base.backend == "rtl":
         raise InputError(f"--backend must be float, torch or fixed<W>, got {backend!r}")
     if variants:
         combos = [tuple(v.strip().split(":")) for v in variants.split(",") if v.strip()]
-        if any(len(v) != 2 for v in combos):
-            raise InputError(f"--variants: expected JACOBIAN:STOP,..., got {variants!r}")
+        if any(len(v) not in (2, 3) for v in combos):
+            raise InputError(f"--variants: expected JACOBIAN:STOP[:PASSES],..., got {variants!r}")
         jacs, stop_list = [v[0] for v in combos], [v[1] for v in combos]
+        bad = [v[2] for v in combos if len(v) == 3 and v[2] not in PASSES]
+        if bad:
+            raise InputError(f"--variants: the passes are {' or '.join(PASSES)}, got {bad}")
     else:
         jacs = [j.strip() for j in jacobians.split(",") if j.strip()]
         stop_list = [x.strip() for x in stops.split(",") if x.strip()]
@@ -39,7 +42,7 @@ def variant_methods(backend: str, jacobians: str = "backward,central,analytic",
     if bad or not jacs or not stop_list:
         raise InputError(f"--jacobians/--stops: unknown {bad or 'none given'}; choose from "
                          f"{', '.join(JACOBIANS)} and {', '.join(STOP_RULES)}")
-    return [base.with_options(j, x) for j, x in combos]
+    return [base.with_options(*c) for c in combos]
 
 
 def variant_stats(rows: list[dict], methods: list[Method]) -> list[dict]:

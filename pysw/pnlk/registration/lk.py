@@ -32,6 +32,11 @@ STOP_RULES = ("auto", "xtol", "resolution")
 STOP_CODES = ("xtol", "resolution", "predicted", "residual", "max_iter", "rank")
 #: Source extractions (passes) = iterations + this, per stop code: the xtol pass applies no
 #: update, and a residual stop undoes the last update.
+#: Which points the passes extract: ``all`` (every pass, the whole source) or ``winners`` (a pass
+#: with the arg-max reply over the whole source, then passes over only the points it selected,
+#: until the rule stops on a pass over the whole source again; the hybrid Jacobian's translated
+#: templates likewise extract only the template's selected points).
+PASSES = ("all", "winners")
 PASSES_BEYOND_UPDATES = {"xtol": 1, "resolution": 0, "predicted": 0, "residual": 2,
                          "max_iter": 0, "rank": 0}
 
@@ -50,6 +55,8 @@ class _CountingExtractor:
         self.calls = 0
         self.time_s = 0.0
         self.dim: int | None = None
+        #: per extraction: (points, with the arg-max reply)
+        self.sizes: list[tuple[int, bool]] = []
 
     def _check(self, phi) -> np.ndarray:
         phi = np.asarray(phi, dtype=np.float64)
@@ -67,6 +74,7 @@ class _CountingExtractor:
             phi = self._fn(points)
         finally:
             self.calls += 1
+            self.sizes.append((len(points), False))
             self.time_s += time.perf_counter() - t0
         return self._check(phi)
 
@@ -77,6 +85,7 @@ class _CountingExtractor:
             phi, idx = self._argmax(points)
         finally:
             self.calls += 1
+            self.sizes.append((len(points), True))
             self.time_s += time.perf_counter() - t0
         phi = self._check(phi)
         idx = np.asarray(idx)
@@ -96,7 +105,8 @@ class TemplateState:
     of one LSB in every feature can cause through J+ (None where the features have no LSB);
     ``lsb``: that LSB; ``extractor_calls`` and ``time_s`` / ``time_features_s``: the cost of
     preparing it; ``key``: what it was prepared from (a digest of the array and the options);
-    ``host_calls``: the host's work of preparing it (:class:`pnlk.registration.hostwork.HostCall`).
+    ``host_calls``: the host's work of preparing it (:class:`pnlk.registration.hostwork.HostCall`);
+    ``sizes``: per extraction it made, (points, with the arg-max reply).
     """
 
     points: np.ndarray
@@ -115,6 +125,7 @@ class TemplateState:
     degenerate: str | None
     key: tuple
     host_calls: tuple = ()
+    sizes: tuple = ()
 
 
 def twist_resolution(J_pinv: np.ndarray, lsb: float) -> np.ndarray:
@@ -166,6 +177,16 @@ class PointNetLK:
     rank_rtol
         Singular values of J below ``rank_rtol * max`` count as zero: those directions are left
         out of the pseudo-inverse, and the result says J was rank-deficient.
+    passes
+        ``"all"`` (default): every pass extracts the whole source. ``"winners"``: a pass with the
+        arg-max reply over the whole source, then passes over only the points it selected (the
+        distinct arg-max points, a few hundred of N), whose features equal the whole cloud's
+        while the selection holds. When the rule stops on such a pass, one more pass over the
+        whole source checks it, and its arg-max starts a new selection if the rule does not stop
+        there. So the loop only ever stops on a pass over the whole cloud. With the hybrid
+        Jacobian the three translated templates also extract only the template's selected
+        points: their columns are the selected points' gradients either way. Needs the arg-max
+        reply.
     reuse_template
         Keep the last template's state (feature, J, J+) and reuse it when the next registration
         has the same template array (same bytes) and options: the template then costs no
@@ -194,7 +215,7 @@ class PointNetLK:
     def __init__(self, extractor, max_iter: int = DEFAULT_MAX_ITER, xtol: float = 1e-7,
                  delta: float = 1e-2, jacobian: str = "backward", center: bool = True,
                  rank_rtol: float = 1e-6, stop: str = "auto", lsb: float | None = None,
-                 reuse_template: bool = True):
+                 reuse_template: bool = True, passes: str = "all"):
         if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
             raise InputError(f"max_iter must be a non-negative integer, got {max_iter!r}")
         for nm, v in (("xtol", xtol), ("delta", delta), ("rank_rtol", rank_rtol)):
@@ -204,6 +225,8 @@ class PointNetLK:
             raise InputError(f"delta must be > 0, got {delta!r}")
         if jacobian not in JACOBIANS:
             raise InputError(f"jacobian must be one of {JACOBIANS}, got {jacobian!r}")
+        if passes not in PASSES:
+            raise InputError(f"passes must be one of {PASSES}, got {passes!r}")
         if stop not in STOP_RULES:
             raise InputError(f"stop must be one of {STOP_RULES}, got {stop!r}")
         if lsb is not None and not (isinstance(lsb, (int, float, np.floating)) and np.isfinite(lsb)
@@ -221,7 +244,8 @@ class PointNetLK:
             stop = "resolution" if getattr(extractor, "feature_lsb", None) else "xtol"
         self.stop = stop
         self.reuse_template = bool(reuse_template)
-        if jacobian in ("analytic", "hybrid"):
+        self.passes = passes
+        if jacobian in ("analytic", "hybrid") or passes == "winners":
             self._check_argmax()
         self._counter = _CountingExtractor(extractor)
         self._cached: TemplateState | None = None
@@ -231,21 +255,23 @@ class PointNetLK:
 
     def _check_argmax(self) -> None:
         ex, jac = self.extractor, self.jacobian
+        what = (f"jacobian={jac!r}" if jac in ("analytic", "hybrid") else "passes='winners'")
+        alt = ("use backward or central" if jac in ("analytic", "hybrid") else "use passes='all'")
         needs = "features_argmax and the float weights" if jac == "analytic" else "features_argmax"
         if getattr(ex, "features_argmax", None) is None or \
                 (jac == "analytic" and getattr(ex, "folded", None) is None):
-            raise InputError(f"jacobian={jac!r} needs a pnlk backend (an extractor with {needs}); "
-                             "use backward or central for a plain function")
+            raise InputError(f"{what} needs a pnlk backend (an extractor with {needs}); "
+                             f"{alt} for a plain function")
         if not getattr(ex, "has_argmax", True):
-            raise InputError(f"jacobian={jac!r}: {ex.describe()} has no arg-max reply (a core "
-                             "built without the index reply); use backward or central")
+            raise InputError(f"{what}: {ex.describe()} has no arg-max reply (a core built "
+                             f"without the index reply); {alt}")
 
     # -- the template ---------------------------------------------------------------------------
 
     def _key(self, tmpl: np.ndarray) -> tuple:
         digest = hashlib.blake2b(np.ascontiguousarray(tmpl).tobytes(), digest_size=16).hexdigest()
         return (tmpl.shape, digest, self.jacobian, self.delta, self.center, self.rank_rtol,
-                self.lsb, id(self.extractor))
+                self.lsb, self.passes, id(self.extractor))
 
     def prepare(self, template) -> TemplateState:
         """The template's feature, Jacobian and J+ (and its twist resolution), for reuse.
@@ -265,8 +291,10 @@ class PointNetLK:
             J = analytic_jacobian(self.extractor.folded, q, idx)
         elif self.jacobian == "hybrid":
             phi_t, idx = phi.argmax(q)
-            # exp(-delta e_{3+j}) T = T - delta e_j: a pure translation, no rotation to apply
-            f_v = np.stack([phi(q - self.delta * e) for e in np.eye(3)], axis=1)   # (K, 3)
+            # exp(-delta e_{3+j}) T = T - delta e_j: a pure translation, no rotation to apply;
+            # with passes="winners" only the selected points, whose gradients the columns are
+            sel = selected(q, idx)[1] if self.passes == "winners" else q
+            f_v = np.stack([phi(sel - self.delta * e) for e in np.eye(3)], axis=1)   # (K, 3)
             J = lever_arm_jacobian(q, idx, (f_v - phi_t[:, None]) / self.delta)
         else:
             phi_t = phi(q)
@@ -281,15 +309,17 @@ class PointNetLK:
             jacobian=self.jacobian, extractor_calls=phi.calls - calls0,
             time_s=time.perf_counter() - t_start, time_features_s=phi.time_s - tf0,
             degenerate=degeneracy(tmpl, "template"), key=key,
-            host_calls=self._template_host_calls(tmpl.shape[0], phi_t.shape[0], idx))
+            host_calls=self._template_host_calls(tmpl.shape[0], phi_t.shape[0], idx),
+            sizes=tuple(phi.sizes[calls0:]))
         if self.reuse_template:
             self._cached = state
         return state
 
     def _template_host_calls(self, n: int, k: int, idx) -> tuple:
-        m = int(np.unique(idx).size) if self.jacobian == "analytic" else None
+        subset = self.jacobian == "hybrid" and self.passes == "winners"
+        m = int(np.unique(idx).size) if self.jacobian == "analytic" or subset else None
         widths = tuple(self.extractor.folded.widths) if self.jacobian == "analytic" else None
-        return template_host_calls(self.jacobian, n, k, self.center, m, widths)
+        return template_host_calls(self.jacobian, n, k, self.center, m, widths, subset)
 
     def _feature_lsb(self, phi_t: np.ndarray) -> float | None:
         if self.lsb is not None:
@@ -336,7 +366,7 @@ class PointNetLK:
         self.last_jacobian, self.last_singular_values = st.J, st.singular_values
 
         q_src, m_src = centred(src, self.center)
-        loop = self._iterate(st, q_src)
+        loop = self._iterate(st, q_src) if self.passes == "all" else self._iterate_winners(st, q_src)
         degenerate = st.degenerate or degeneracy(src, "source")
         converged = loop.stop in ("xtol", "resolution", "predicted", "residual")
         if st.rank == 0:
@@ -345,9 +375,10 @@ class PointNetLK:
             converged = False
         T = translation(st.mean) @ loop.g @ translation(-m_src)
         passes = len(loop.residuals)
+        sizes = phi.sizes[calls0 + tmpl_calls:]
         host = pass_host_calls(src.shape[0], st.phi.shape[0], passes,
                                passes - (loop.stop in ("xtol", "residual")), loop.noise_tests,
-                               self.center)
+                               self.center, sizes=sizes, selections=loop.selections)
         total = time.perf_counter() - t_start
         feat = phi.time_s - tf0
         return RegistrationResult(
@@ -360,6 +391,7 @@ class PointNetLK:
             steps=loop.steps, template_time_s=0.0 if reused else st.time_s,
             template_features_s=0.0 if reused else st.time_features_s,
             host_calls=list(host), template_host_calls=[] if reused else list(st.host_calls),
+            extractions=([] if reused else list(st.sizes)) + list(sizes),
         )
 
     def _iterate(self, st: TemplateState, q_src: np.ndarray) -> "_Loop":
@@ -399,6 +431,54 @@ class PointNetLK:
             loop.iterations += 1
         return loop
 
+
+    def _iterate_winners(self, st: TemplateState, q_src: np.ndarray) -> "_Loop":
+        """The LK loop with passes="winners": a pass over the whole source with the arg-max
+        reply selects its points; the passes after it extract only those, until the rule stops
+        on one of them; then a pass over the whole source again, where the rule may stop the
+        loop, or whose arg-max starts the next selection. The residual rule compares passes over
+        the same selection only."""
+        phi = self._counter
+        loop = _Loop(np.eye(4))
+        rule = self.stop
+        sub = None                                   # the selected points, or None: whole cloud
+        prev_g, prev_r, prev_xi = None, np.inf, None
+        for _ in range(self.max_iter if st.rank > 0 else 0):
+            g, whole = loop.g, sub is None
+            if whole:
+                f, idx = phi.argmax(warp(q_src, g))
+            else:
+                f = phi(warp(sub, g))
+            r, rn = residual(f, st.phi)
+            loop.residuals.append(rn)
+            xi, loop.step = lk_solve(st.J_pinv, r)
+            loop.steps.append(loop.step)
+            if rule == "resolution" and not whole:
+                tested = rn >= prev_r and st.lsb is not None
+                loop.noise_tests += tested
+                if tested and float(np.linalg.norm(st.J @ prev_xi)) <= st.lsb * np.sqrt(len(r)):
+                    loop.g, loop.iterations, sub = prev_g, loop.iterations - 1, None
+                    prev_r = np.inf
+                    continue                             # check the kept pose on the whole cloud
+            stop = (self._within_resolution(st, loop, xi) if rule == "resolution"
+                    else loop.step < self.xtol)
+            if stop and whole:
+                if rule == "xtol":
+                    loop.stop = "xtol"
+                    break
+                loop.g, loop.iterations = exp_se3(xi) @ g, loop.iterations + 1
+                break
+            loop.stop = "max_iter"                      # a stop on the selection is not final
+            if not (stop and rule == "xtol"):
+                loop.g, loop.iterations = exp_se3(xi) @ g, loop.iterations + 1
+            prev_g, prev_r, prev_xi = g, rn, xi
+            if stop:
+                sub, prev_r = None, np.inf               # check on the whole cloud next
+            elif whole:
+                sel, sub = selected(q_src, idx)
+                loop.selections.append(int(sel.size))
+                prev_r = np.inf
+        return loop
 
     @staticmethod
     def _within_resolution(st: TemplateState, loop: "_Loop", xi: np.ndarray) -> bool:
@@ -451,6 +531,7 @@ class _Loop:
     noise_tests: int = 0
     residuals: list = field(default_factory=list)
     steps: list = field(default_factory=list)
+    selections: list = field(default_factory=list)     # passes="winners": points selected
 
 
 def centred(cloud: np.ndarray, center: bool = True) -> tuple[np.ndarray, np.ndarray]:
@@ -476,6 +557,18 @@ def lk_solve(J_pinv: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, float]:
     return xi, float(np.linalg.norm(xi))
 
 
+def selected(points: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(the distinct arg-max indices (M,), those points (M, 3)): what passes="winners" extracts."""
+    sel = np.unique(idx)
+    return sel, points[sel]
+
+
+def selections_of(sizes) -> list[int]:
+    """The points each selection picked, from a loop's extraction sizes ((points, arg-max) per
+    pass): an arg-max pass followed by a pass over fewer points selected those."""
+    return [int(b[0]) for a, b in zip(sizes, sizes[1:]) if a[1] and not b[1]]
+
+
 def extraction_calls(n: int, k: int, calls: int, argmax: bool = False) -> list[HostCall]:
     """The host's side of ``calls`` extractions of ``n`` points (K features, with the arg-max
     words when ``argmax``): quantize, pack and copy into the DMA buffer, unpack the reply."""
@@ -485,19 +578,22 @@ def extraction_calls(n: int, k: int, calls: int, argmax: bool = False) -> list[H
 
 
 def template_host_calls(jacobian: str, n: int, k: int, center: bool = True, m: int | None = None,
-                        widths=None) -> tuple[HostCall, ...]:
+                        widths=None, subset: bool = False) -> tuple[HostCall, ...]:
     """The host's work of preparing a template of ``n`` points (K features) with ``jacobian``,
     by kind; the analytic Jacobian needs ``m`` (distinct arg-max points, at most min(n, k)) and
-    the network's ``widths``."""
+    the network's ``widths``; ``subset``: the hybrid Jacobian's translated templates are the
+    ``m`` selected points (passes="winners")."""
     extra = EXTRA_TEMPLATE_CALLS[jacobian]
+    nt = int(m) if subset else n                  # points of each further extraction
     out = [HostCall.of("center", n=n)] if center else []
     out += extraction_calls(n, k, 1, argmax=jacobian in ("analytic", "hybrid"))
-    out += extraction_calls(n, k, extra) if extra else []
+    out += [HostCall.of("select", k=k, m=nt)] if subset else []
+    out += extraction_calls(nt, k, extra) if extra else []
     if jacobian in ("backward", "central"):
         out += [HostCall.of("warp", extra, n=n),
                 HostCall.of("fd-columns", k=k, cols=6, stacks=extra // 6)]
     elif jacobian == "hybrid":
-        out += [HostCall.of("translate", 3, n=n),
+        out += [HostCall.of("translate", 3, n=nt),
                 HostCall.of("fd-columns", k=k, cols=3, stacks=1), HostCall.of("lever-arm", k=k)]
     else:
         if m is None or widths is None:
@@ -508,14 +604,21 @@ def template_host_calls(jacobian: str, n: int, k: int, center: bool = True, m: i
 
 
 def pass_host_calls(n: int, k: int, passes: int, updates: int, tests: int = 0,
-                    center: bool = True) -> tuple[HostCall, ...]:
+                    center: bool = True, sizes=None, selections=()) -> tuple[HostCall, ...]:
     """The host's work of the LK loop on a source of ``n`` points, by kind: per pass the warp,
     its extraction, the residual and the update; the ``updates`` applied; the residual rule's
-    ``tests``; the source's centring."""
+    ``tests``; the source's centring. ``sizes``: per pass (points, with the arg-max reply)
+    where they differ from (n, no arg-max) (passes="winners"), and ``selections`` the points
+    each of its selections picked."""
     out = [HostCall.of("center", n=n)] if center else []
+    out += [HostCall.of("select", k=k, m=int(m)) for m in selections]
+    groups: dict[tuple[int, bool], int] = {}
+    for size in (sizes if sizes is not None else [(n, False)] * passes):
+        groups[(int(size[0]), bool(size[1]))] = groups.get((int(size[0]), bool(size[1])), 0) + 1
+    for (pts, arg), c in groups.items():
+        out += [HostCall.of("warp", c, n=pts), *extraction_calls(pts, k, c, arg)]
     if passes:
-        out += [HostCall.of("warp", passes, n=n), *extraction_calls(n, k, passes),
-                HostCall.of("residual", passes, k=k), HostCall.of("lk-solve", passes, k=k)]
+        out += [HostCall.of("residual", passes, k=k), HostCall.of("lk-solve", passes, k=k)]
     out += [HostCall.of("se3-update", updates)] if updates else []
     out += [HostCall.of("noise-test", tests, k=k)] if tests else []
     return tuple(out)

@@ -18,14 +18,15 @@ from ..errors import InputError
 from ..geometry import translation
 from ..quant import MAX_BITS, MIN_BITS, FixedPoint, parse_format
 from .icp import icp
-from .lk import JACOBIANS, STOP_RULES, PointNetLK
+from .lk import JACOBIANS, PASSES, STOP_RULES, PointNetLK
 from .pipeline import STAGES, Stages
 from .result import RegistrationResult
 
 #: What the command lines accept, for help texts.
 KEYS_HELP = ("float, torch, fixed<W> (e.g. fixed32, fixed20), rtl<W> and pynq<W> (rtl = rtl32), "
              "fixed-<format>, rtl-<format>, pynq-<format> in mixed formats (e.g. fixed-a27f15w18), "
-             "each optionally :JACOBIAN[:STOP] (e.g. fixed32:analytic, float:central:resolution) "
+             "each optionally :JACOBIAN[:STOP[:PASSES]] (e.g. fixed32:analytic, float:central:resolution, "
+             "fixed-a27f15w18:hybrid:resolution:winners) "
              "and +STAGE... (+clean, +starts<K>, +refine, e.g. float+clean+refine), "
              "icp (kd-tree), icp-brute, icp-centered, icp-plane")
 
@@ -47,6 +48,7 @@ class Method:
     centered: bool = False          # ICP: start from the centroid alignment
     jacobian: str = "backward"      # PointNetLK: one of JACOBIANS
     stop: str = "auto"              # PointNetLK: one of STOP_RULES
+    passes: str = "all"             # PointNetLK: one of PASSES
     fmt: FixedPoint | None = None   # mixed formats (bits is then W_a); None: uniform W=bits
     stages: Stages = Stages()       # PointNetLK: the pipeline around it (none: PointNetLK alone)
     plane: bool = False             # ICP: the fine stage (robust point-to-plane) alone
@@ -70,23 +72,29 @@ class Method:
             base = f"PointNetLK {self.backend}"
         extra = [f"{self.jacobian} J"] if self.jacobian != "backward" else []
         extra += [f"stop: {self.stop}"] if self.stop != "auto" else []
+        extra += ["passes on the winners"] if self.passes == "winners" else []
         stages = " + " + " + ".join(self.stages.names) if self.stages.any else ""
         return base + (f", {', '.join(extra)}" if extra else "") + stages
 
-    def with_options(self, jacobian: str = "backward", stop: str = "auto") -> "Method":
-        """This PointNetLK method with another Jacobian and stopping rule; key and name carry
-        them (``fixed32:analytic:xtol``, ``pointnetlk-fixed-w32-analytic-xtol``)."""
+    def with_options(self, jacobian: str = "backward", stop: str = "auto",
+                     passes: str = "all") -> "Method":
+        """This PointNetLK method with another Jacobian, stopping rule and passes; key and name
+        carry them (``fixed32:analytic:xtol``, ``pointnetlk-fixed-w32-analytic-xtol``,
+        ``fixed32:hybrid:resolution:winners``)."""
         if self.kind != "lk":
             raise InputError(f"method {self.key!r}: only PointNetLK methods have a Jacobian")
-        if jacobian not in JACOBIANS or stop not in STOP_RULES:
-            raise InputError(f"method {self.key!r}: the Jacobian is one of {', '.join(JACOBIANS)} "
-                             f"and the stopping rule one of {', '.join(STOP_RULES)}")
+        if jacobian not in JACOBIANS or stop not in STOP_RULES or passes not in PASSES:
+            raise InputError(f"method {self.key!r}: the Jacobian is one of {', '.join(JACOBIANS)}, "
+                             f"the stopping rule one of {', '.join(STOP_RULES)} and the passes "
+                             f"{' or '.join(PASSES)}")
         base = parse_method(self.key.split("+")[0].split(":")[0])
-        suffix = [jacobian] if (jacobian != "backward" or stop != "auto") else []
-        suffix += [stop] if stop != "auto" else []
+        more = passes != "all"
+        suffix = [jacobian] if (jacobian != "backward" or stop != "auto" or more) else []
+        suffix += [stop] if stop != "auto" or more else []
+        suffix += [passes] if more else []
         m = Method(":".join([base.key] + suffix), "-".join([base.name] + suffix), "lk",
                    backend=base.backend, bits=base.bits, jacobian=jacobian, stop=stop,
-                   fmt=base.fmt)
+                   fmt=base.fmt, passes=passes)
         return m.with_stages(self.stages)
 
     def with_stages(self, stages: Stages) -> "Method":
@@ -97,7 +105,8 @@ class Method:
         key, name = self.key.split("+")[0], self.name.split("+")[0]
         tail = "".join(f"+{s}" for s in stages.names)
         return Method(key + tail, name + tail, "lk", backend=self.backend, bits=self.bits,
-                      jacobian=self.jacobian, stop=self.stop, fmt=self.fmt, stages=stages)
+                      jacobian=self.jacobian, stop=self.stop, fmt=self.fmt, stages=stages,
+                      passes=self.passes)
 
     @property
     def backend_config(self) -> dict:
@@ -122,7 +131,8 @@ class Method:
             raise InputError(f"method {self.key!r} is not PointNetLK")
         if extractor is None:
             raise InputError(f"method {self.key!r} needs its feature backend")
-        return PointNetLK(extractor, **{"jacobian": self.jacobian, "stop": self.stop, **options})
+        return PointNetLK(extractor, **{"jacobian": self.jacobian, "stop": self.stop,
+                                        "passes": self.passes, **options})
 
     def register(self, template, source, extractor=None, lk: PointNetLK | None = None,
                  **options) -> RegistrationResult:
@@ -153,15 +163,17 @@ class Method:
 def parse_method(key: str) -> Method:
     """The Method of a command-line name (see :data:`KEYS_HELP`). ``icp-centered`` is kd-tree
     ICP started from the centroid alignment, the translation PointNetLK gets for free by centring
-    both clouds. A PointNetLK name may add ``:JACOBIAN`` and ``:STOP`` (see :meth:`Method.with_options`)."""
+    both clouds. A PointNetLK name may add ``:JACOBIAN``, ``:STOP`` and ``:PASSES`` (see
+    :meth:`Method.with_options`)."""
     k, *stages = str(key).strip().split("+")
     if stages:
         return parse_method(k).with_stages(parse_stages(stages, key))
     k, *opts = k.split(":")
     if opts:
         m = parse_method(k)
-        if len(opts) > 2 or m.kind != "lk":
-            raise InputError(f"method {key!r}: only PointNetLK methods take :JACOBIAN[:STOP]")
+        if len(opts) > 3 or m.kind != "lk":
+            raise InputError(f"method {key!r}: only PointNetLK methods take "
+                             ":JACOBIAN[:STOP[:PASSES]]")
         return m.with_options(*opts)
     if k in ("float", "torch"):
         return Method(k, f"pointnetlk-{k}", "lk", backend=k)
@@ -239,7 +251,7 @@ def method_from_name(name: str) -> Method:
     opts = []
     if key is None and name.startswith("pointnetlk-"):
         parts = name.removeprefix("pointnetlk-").split("-")
-        while len(parts) > 1 and parts[-1] in JACOBIANS + STOP_RULES:
+        while len(parts) > 1 and parts[-1] in JACOBIANS + STOP_RULES + PASSES[1:]:
             opts.insert(0, parts.pop())
         key = "-".join(parts)
         if not re.fullmatch(r"(fixed|rtl|pynq)-a.*", key):

@@ -24,7 +24,8 @@ class RegistrationResult:
       rule), ``max_iter`` or ``rank`` (PointNetLK's J is zero).
     * ``extractor_calls``: feature extractions (PointNetLK; 0 for ICP), of which
       ``template_calls`` for the template and its Jacobian (0 when ``template_reused``) and
-      ``source_calls`` one per pass. ``template_time_s`` / ``template_features_s``: the wall
+      ``source_calls`` one per pass; ``extractions``: per extraction, template first, (points,
+      with the arg-max reply). ``template_time_s`` / ``template_features_s``: the wall
       time of preparing the template (its extractions, the Jacobian and J+), and the
       extractions' share of it; 0 when reused.
     * ``host_calls``: the host's work of the registration proper, as
@@ -68,6 +69,7 @@ class RegistrationResult:
     stages: list = field(default_factory=list)
     fine_iterations: int = 0
     outliers_removed: int = 0
+    extractions: list = field(default_factory=list)
 
     @property
     def rotation(self) -> np.ndarray:
@@ -113,4 +115,25 @@ class RegistrationResult:
             "stages": self.stages,
             "fine_iterations": self.fine_iterations,
             "outliers_removed": self.outliers_removed,
+            "extractions": format_extractions(self.extractions),
         }
+
+
+def format_extractions(sizes) -> str:
+    """``(points, arg-max)`` per extraction as text, e.g. ``"1024a 211 211 211 1024a 211"``
+    (``a``: the reply carried the arg-max indices); the CSVs' ``extractions`` column."""
+    return " ".join(f"{int(n)}{'a' if a else ''}" for n, a in sizes)
+
+
+def parse_extractions(text: str) -> list[tuple[int, bool]]:
+    """The inverse of :func:`format_extractions`."""
+    from ..errors import InputError
+
+    out = []
+    for tok in str(text or "").split():
+        arg = tok.endswith("a")
+        num = tok[:-1] if arg else tok
+        if not num.isdigit():
+            raise InputError(f"extractions: expected point counts like '1024a 211', got {tok!r}")
+        out.append((int(num), arg))
+    return out
