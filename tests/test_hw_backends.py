@@ -86,6 +86,24 @@ def test_argmax_reply_on_the_rtl_backend(rtl16, small_weights, rng):
     assert r_rtl.template_calls == 1 and np.array_equal(r_rtl.transform, r_fix.transform)
 
 
+def test_passes_over_the_selection_on_the_rtl_backend(rtl16, small_weights, rng):
+    """passes="winners" on the core: extractions of the selection and of the rest (each a
+    different N), the same transform as the bit-exact model, and the core's cycles for them."""
+    from pnlk.registration import PointNetLK
+
+    fixed = backends.create("fixed", small_weights, bits=16)
+    pts = rng.uniform(-1, 1, (64, 3)) * np.array([1.0, 0.6, 0.3])
+    src = pts @ np.array([[0.94, -0.34, 0], [0.34, 0.94, 0], [0, 0, 1]]).T + 0.05
+    c0 = rtl16.cycles
+    r_rtl = PointNetLK(rtl16, jacobian="hybrid", passes="winners", max_iter=8).register(pts, src)
+    cycles = rtl16.cycles - c0
+    r_fix = PointNetLK(fixed, jacobian="hybrid", passes="winners", max_iter=8).register(pts, src)
+    assert np.array_equal(r_rtl.transform, r_fix.transform)
+    assert r_rtl.extractions == r_fix.extractions
+    assert len({n for n, _ in r_rtl.extractions}) >= 2            # whole and selected passes
+    assert cycles == sum(rtl16.config.extraction_cycles(n, a) for n, a in r_rtl.extractions)
+
+
 def test_one_client_method_per_server_request():
     """The bridge server's table of handlers and the client's methods name the same requests
     (a simulator that disagrees is also refused at start-up)."""

@@ -1,9 +1,10 @@
 """passes="winners": LK passes over the max-pool's selected points only (pnlk.registration.lk).
 
 The invariants: over its selection, a cloud's features equal the whole cloud's, bit for bit;
-the loop stops only on a pass over the whole source, where the stopping rule holds; the
-counted host work and the recorded extraction sizes follow the calls made; the projection
-prices each extraction at its own size."""
+the loop stops only where the rule holds on the whole cloud's features (a whole pass, or a
+pass over the selection and one over the rest at the same pose); the counted host work and
+the recorded extraction sizes follow the calls made; the projection prices each extraction at
+its own size."""
 
 from __future__ import annotations
 
@@ -36,16 +37,21 @@ def _cloud(seed: int) -> np.ndarray:
 
 def test_the_selection_has_the_whole_clouds_features(fixed):
     """max over the selected points = max over all points, in the core's integers: each
-    feature's maximum is attained at its selected point, which the selection keeps."""
+    feature's maximum is attained at its selected point, which the selection keeps; the rest
+    is the other points."""
     for seed in range(3):
         q = _cloud(seed)
         phi, idx = fixed.features_argmax(q)
-        sel, pts = lk.selected(q, idx)
-        assert sel.size < N and np.array_equal(pts, q[sel])
-        assert np.array_equal(fixed.features(pts), phi)
+        sel = lk.Selection.of(q, idx)
+        assert sel.index.size < N and np.array_equal(sel.points, q[sel.index])
+        assert np.array_equal(np.sort(np.concatenate([sel.index, sel.rest])), np.arange(N))
+        assert np.array_equal(sel.rest_points, q[sel.rest])
+        assert np.array_equal(fixed.features(sel.points), phi)
+        assert np.all(fixed.features(sel.rest_points) <= phi)
         # and it is its own selection: the same points win
-        _, idx_sub = fixed.features_argmax(pts)
-        assert np.array_equal(sel[idx_sub], idx)
+        _, idx_sub = fixed.features_argmax(sel.points)
+        assert np.array_equal(sel.index[idx_sub], idx)
+        assert sel.shape == {"k": 1024, "m": sel.index.size, "n": N}
 
 
 class _Recorder:
@@ -82,22 +88,28 @@ def test_the_loop_stops_only_on_a_whole_pass_where_the_rule_holds(fixed, jacobia
     assert len(sizes) == len(rec.calls) == r.extractor_calls == r.template_calls + r.source_calls
     assert [len(p) for p, _ in rec.calls] == [n for n, _ in sizes]
     passes = sizes[r.template_calls:]
-    assert passes[0] == (N, True) and passes[-1] == (N, True)      # whole passes at both ends
-    assert any(n < N for n, _ in passes)                           # and the selection between
+    assert passes[0] == (N, True)                                  # a whole pass first
+    assert any(n < N and not a for n, a in passes)                 # then the selection
     assert r.converged and r.stop in ("resolution", "predicted")
     if jacobian == "hybrid":
         assert sizes[0] == (N, True) and all(0 < n < N and not a for n, a in sizes[1:4])
-    # the rule, checked from outside on the last pass (the whole source at pose g_prev): its
-    # update xi is within the resolution (or predicted to be), and g = exp(xi) g_prev
-    pts, f = rec.calls[-1]
+    # the rule, checked from outside on the whole cloud's features at the last pose g_prev:
+    # a whole pass, or the selection and the rest there (their max)
+    (p_last, f_last), (p_prev, f_prev) = rec.calls[-1], rec.calls[-2]
+    q_src = src - src.mean(axis=0)
+    if len(p_last) == N:
+        pts, f = p_last, f_last
+    else:
+        assert passes[-1][1] and len(p_last) + len(p_prev) == N
+        pts, f = np.concatenate([p_prev, p_last]), np.maximum(f_prev, f_last)
     st = lk_w.prepare(tmpl)
     xi, _ = lk.lk_solve(st.J_pinv, lk.residual(f, st.phi)[0])
     ratio = r.steps[-1] / r.steps[-2] if r.stop == "predicted" else 1.0
     assert np.all(ratio * np.abs(xi) <= st.resolution)
-    q_src = src - src.mean(axis=0)
     g = translation(-tmpl.mean(axis=0)) @ r.transform @ translation(src.mean(axis=0))
-    g_prev = lk.exp_se3(-xi) @ g
-    assert np.abs(lk.warp(q_src, g_prev) - pts).max() < 1e-9
+    whole = lk.warp(q_src, lk.exp_se3(-xi) @ g)
+    order = np.lexsort(whole.T), np.lexsort(pts.T)
+    assert np.abs(whole[order[0]] - pts[order[1]]).max() < 1e-9    # the whole cloud at g_prev
     # PointNetLK over all points registers the pair too
     r_all = PointNetLK(fixed, jacobian=jacobian, stop="resolution").register(tmpl, src)
     assert r_all.converged
@@ -117,10 +129,11 @@ def test_recorded_host_work_follows_the_calls(fixed):
     words = sum(c.calls * c.dims["words"] for c in r.template_host_calls + r.host_calls
                 if c.kind == "unpack")
     assert words == sum(2048 if a else 1024 for _, a in r.extractions)
-    # one selection for the template's translated copies, one per whole pass the loop went on from
+    # one selection for the template's translated copies, and those of the loop
     passes = r.extractions[r.template_calls:]
-    assert t["select"]["calls"] == 1 + len(lk.selections_of(passes))
-    assert t["warp"]["calls"] == r.source_calls
+    shapes, checks = lk.loop_of(passes, N, 1024)
+    assert t["select"]["calls"] == 1 + len(shapes) and checks >= 1
+    assert t["warp"]["calls"] == r.source_calls                    # one per extraction
 
 
 def test_the_selection_kind_matches_a_direct_count():
@@ -130,8 +143,8 @@ def test_the_selection_kind_matches_a_direct_count():
         idx = rng.integers(0, n, size=k)
         m = np.unique(idx).size
         with counting() as c:
-            lk.selected(counted(pts), counted(idx))
-        c_kind = HostCall.of("select", k=k, m=m)
+            lk.Selection.of(counted(pts), counted(idx))
+        c_kind = HostCall.of("select", k=k, m=m, n=n)
         assert (c.flops, c.bytes) == (c_kind.flops(), c_kind.bytes())
 
 
@@ -157,8 +170,12 @@ def test_the_projection_prices_each_extraction_at_its_size(fixed):
     assert core_s < whole                         # the selections are cheaper than N points
     own = tally(r.template_host_calls + r.host_calls)
     projected = tally(host)
-    own.pop("noise-test", None)
-    projected.pop("noise-test", None)
+    # the row does not say which checks solved again, how many features a grown selection
+    # took, or where the residual rule tested: the projection takes the larger count there
+    for kind in ("residual", "lk-solve", "select", "noise-test", "se3-update"):
+        assert projected.get(kind, {}).get("bytes", 0) >= own.get(kind, {}).get("bytes", 0)
+        own.pop(kind, None)
+        projected.pop(kind, None)
     assert projected == own
     assert CORTEX_A53.total_s(host) > 0
     # a row without the column: every extraction N points

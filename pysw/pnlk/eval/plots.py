@@ -184,7 +184,9 @@ def plot_time(rows: list[dict], path: str | os.PathLike, title: str, breakdown_n
     """Left: registration time against N (measured lines solid, projections dashed). Right:
     the breakdown at N = ``breakdown_n``, feature extraction vs the rest (stacked bars)."""
     plt = _plt()
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 6), gridspec_kw={"width_ratios": [1.25, 1]})
+    at = [r for r in rows if r["num_points"] == breakdown_n and r["time_s"] > 0]
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(14, max(6.0, 2.5 + 0.55 * len(at))),
+                                 gridspec_kw={"width_ratios": [1, 1.25]})
     methods = list(dict.fromkeys(r["method"] for r in rows))
     measured: dict[str, dict] = {}
     for i, m in enumerate(methods):
@@ -212,8 +214,7 @@ def plot_time(rows: list[dict], path: str | os.PathLike, title: str, breakdown_n
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=1)
     ax.set_title("registration time vs N (Fig. 9)", fontsize=10)
 
-    at = [r for r in rows if r["num_points"] == breakdown_n and r["time_s"] > 0]
-    labels = [r["label"] + ("\n[PROJECTION]" if r["kind"] == "projection" else "") for r in at]
+    labels = [_breakdown_label(r) for r in at]
     feat = np.array([100.0 * r["time_features_s"] / r["time_s"] for r in at])
     y = np.arange(len(at))[::-1]
     bx.barh(y, feat, color="C1", label="feature extraction (PointNet)")
@@ -221,9 +222,9 @@ def plot_time(rows: list[dict], path: str | os.PathLike, title: str, breakdown_n
     for yi, r, f in zip(y, at, feat):
         if r["kind"] == "projection":
             bx.barh(yi, f, fill=False, hatch="//", edgecolor="0.25", lw=0)
-        bx.text(101, yi, f"{r['time_s']:.3g} s\n{f:.0f}% feat.", va="center", fontsize=7)
+        bx.text(101, yi, f"{_seconds(r['time_s'])}, {f:.0f}% features", va="center", fontsize=7)
     bx.set_yticks(y, labels, fontsize=7)
-    bx.set_xlim(0, 118)
+    bx.set_xlim(0, 135)
     bx.set_xticks([0, 25, 50, 75, 100])
     bx.set_xlabel("share of the registration time [%] (total on the right)")
     bx.set_title(f"time breakdown at N = {breakdown_n} (Fig. 10)", fontsize=10)
@@ -231,6 +232,19 @@ def plot_time(rows: list[dict], path: str | os.PathLike, title: str, breakdown_n
     fig.suptitle(title, fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
     return _save(fig, path, tight=True)      # long labels: keep every legend entry in the image
+
+
+def _breakdown_label(r: dict) -> str:
+    """A bar's label: the method, and for a projection the core and clock on a second line
+    (its label is "core (<name>) at <f> MHz, <method>[, template reused]")."""
+    if r["kind"] != "projection":
+        return r["label"]
+    head, _, rest = r["label"].partition(" MHz, ")
+    return f"{rest}\n[PROJECTION: {head} MHz]" if rest else f"{r['label']}\n[PROJECTION]"
+
+
+def _seconds(t: float) -> str:
+    return f"{1e3 * t:.3g} ms" if t < 1.0 else f"{t:.3g} s"
 
 
 def plot_variants(rows: list[dict], methods: list, path: str | os.PathLike, title: str) -> Path:

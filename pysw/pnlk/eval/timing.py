@@ -462,7 +462,7 @@ def pair_work(core, method, row: dict, n: int, k: int, clock_mhz: float, iface: 
     template. With its ``extractions`` column (each extraction's points) the sizes are exact;
     without it (an older CSV), every extraction is N points and the first arg-max one for the
     analytic and hybrid Jacobians."""
-    from ..registration.lk import pass_host_calls, selections_of, template_host_calls
+    from ..registration.lk import loop_of, pass_host_calls, template_host_calls
     from ..registration.result import parse_extractions
 
     tc, sc = int(row["template_calls"]), int(row["source_calls"])
@@ -479,5 +479,8 @@ def pair_work(core, method, row: dict, n: int, k: int, clock_mhz: float, iface: 
     subset = method.jacobian == "hybrid" and len(tmpl) > 1 and tmpl[1][0] != n
     m = tmpl[1][0] if subset else min(n, k)
     host = list(template_host_calls(method.jacobian, n, k, True, m, widths, subset))
-    host += pass_host_calls(n, k, sc, updates, sc, sizes=passes, selections=selections_of(passes))
+    shapes, checks = loop_of(passes, n, k)
+    solves = len(passes) - checks                  # one per pass; a check is an extraction
+    host += pass_host_calls(n, k, solves + checks, updates - checks, solves, sizes=passes,
+                            selections=shapes)
     return core_s, host

@@ -170,9 +170,9 @@ _KINDS = [
              _forward_mode_bytes),
     CallKind("twist", "the analytic rows g_k^T [hat(p*), -I] from the point gradients "
              "(twist_jacobian)", lambda s: 24 * _k(s), lambda s: 648 * _k(s)),
-    CallKind("select", "the distinct arg-max indices of K features (np.unique) and the gather of "
-             "those m points (passes=\"winners\")", lambda s: 0,
-             lambda s: 8 * _k(s) + 56 * int(s["m"])),
+    CallKind("select", "passes=\"winners\": the m distinct of k arg-max indices (np.unique), the "
+             "other n - m indices (np.setdiff1d) and the gathers of both sets of points",
+             lambda s: 0, lambda s: 8 * _k(s) + 8 * int(s["m"]) + 64 * _n(s)),
     CallKind("lever-arm", "the hybrid rows from the translation columns: g = -J_v, then "
              "g_k^T hat(p*) (lever_arm_jacobian)", lambda s: 27 * _k(s),
              lambda s: 712 * _k(s)),

@@ -33,9 +33,9 @@ STOP_CODES = ("xtol", "resolution", "predicted", "residual", "max_iter", "rank")
 #: Source extractions (passes) = iterations + this, per stop code: the xtol pass applies no
 #: update, and a residual stop undoes the last update.
 #: Which points the passes extract: ``all`` (every pass, the whole source) or ``winners`` (a pass
-#: with the arg-max reply over the whole source, then passes over only the points it selected,
-#: until the rule stops on a pass over the whole source again; the hybrid Jacobian's translated
-#: templates likewise extract only the template's selected points).
+#: with the arg-max reply over the whole source, then passes over only the points it selected;
+#: a stop there is checked on the rest of the source at the same pose; the hybrid Jacobian's
+#: translated templates likewise extract only the template's selected points).
 PASSES = ("all", "winners")
 PASSES_BEYOND_UPDATES = {"xtol": 1, "resolution": 0, "predicted": 0, "residual": 2,
                          "max_iter": 0, "rank": 0}
@@ -181,12 +181,13 @@ class PointNetLK:
         ``"all"`` (default): every pass extracts the whole source. ``"winners"``: a pass with the
         arg-max reply over the whole source, then passes over only the points it selected (the
         distinct arg-max points, a few hundred of N), whose features equal the whole cloud's
-        while the selection holds. When the rule stops on such a pass, one more pass over the
-        whole source checks it, and its arg-max starts a new selection if the rule does not stop
-        there. So the loop only ever stops on a pass over the whole cloud. With the hybrid
-        Jacobian the three translated templates also extract only the template's selected
-        points: their columns are the selected points' gradients either way. Needs the arg-max
-        reply.
+        while the selection holds. When the rule stops on such a pass, the rest of the source
+        is extracted at the same pose: the whole cloud's features are the larger of the two, so
+        the stop stands where the rest has no larger one, and else the rule decides again and
+        the rest's winners join the selection. So the loop only stops on the whole cloud's
+        features. With the hybrid Jacobian the three translated templates also extract only the
+        template's selected points: their columns are the selected points' gradients either
+        way. Needs the arg-max reply.
     reuse_template
         Keep the last template's state (feature, J, J+) and reuse it when the next registration
         has the same template array (same bytes) and options: the template then costs no
@@ -293,7 +294,7 @@ class PointNetLK:
             phi_t, idx = phi.argmax(q)
             # exp(-delta e_{3+j}) T = T - delta e_j: a pure translation, no rotation to apply;
             # with passes="winners" only the selected points, whose gradients the columns are
-            sel = selected(q, idx)[1] if self.passes == "winners" else q
+            sel = Selection.of(q, idx).points if self.passes == "winners" else q
             f_v = np.stack([phi(sel - self.delta * e) for e in np.eye(3)], axis=1)   # (K, 3)
             J = lever_arm_jacobian(q, idx, (f_v - phi_t[:, None]) / self.delta)
         else:
@@ -376,7 +377,7 @@ class PointNetLK:
         T = translation(st.mean) @ loop.g @ translation(-m_src)
         passes = len(loop.residuals)
         sizes = phi.sizes[calls0 + tmpl_calls:]
-        host = pass_host_calls(src.shape[0], st.phi.shape[0], passes,
+        host = pass_host_calls(src.shape[0], st.phi.shape[0], passes + loop.resolves,
                                passes - (loop.stop in ("xtol", "residual")), loop.noise_tests,
                                self.center, sizes=sizes, selections=loop.selections)
         total = time.perf_counter() - t_start
@@ -434,51 +435,74 @@ class PointNetLK:
 
     def _iterate_winners(self, st: TemplateState, q_src: np.ndarray) -> "_Loop":
         """The LK loop with passes="winners": a pass over the whole source with the arg-max
-        reply selects its points; the passes after it extract only those, until the rule stops
-        on one of them; then a pass over the whole source again, where the rule may stop the
-        loop, or whose arg-max starts the next selection. The residual rule compares passes over
-        the same selection only."""
+        reply selects its points; the passes after it extract only those. When the rule stops
+        on one, the rest of the source is extracted at the same pose (with the arg-max): the
+        whole cloud's features are the larger of the two. If none of the rest is larger, the
+        stop stands; else the rule decides again on the whole features, and the rest's larger
+        points join the selection. The residual rule compares passes over one selection."""
         phi = self._counter
         loop = _Loop(np.eye(4))
-        rule = self.stop
-        sub = None                                   # the selected points, or None: whole cloud
+        sel = None                                   # Selection, or None: a whole pass next
         prev_g, prev_r, prev_xi = None, np.inf, None
         for _ in range(self.max_iter if st.rank > 0 else 0):
-            g, whole = loop.g, sub is None
-            if whole:
+            g = loop.g
+            if sel is None:
                 f, idx = phi.argmax(warp(q_src, g))
             else:
-                f = phi(warp(sub, g))
+                f = phi(warp(sel.points, g))
+            whole = sel is None or sel.rest.size == 0
             r, rn = residual(f, st.phi)
             loop.residuals.append(rn)
             xi, loop.step = lk_solve(st.J_pinv, r)
             loop.steps.append(loop.step)
-            if rule == "resolution" and not whole:
+            if self.stop == "resolution" and not whole:
                 tested = rn >= prev_r and st.lsb is not None
                 loop.noise_tests += tested
                 if tested and float(np.linalg.norm(st.J @ prev_xi)) <= st.lsb * np.sqrt(len(r)):
-                    loop.g, loop.iterations, sub = prev_g, loop.iterations - 1, None
-                    prev_r = np.inf
-                    continue                             # check the kept pose on the whole cloud
-            stop = (self._within_resolution(st, loop, xi) if rule == "resolution"
-                    else loop.step < self.xtol)
+                    loop.g, loop.iterations, sel = prev_g, loop.iterations - 1, None
+                    continue                             # decide on a whole pass at that pose
+            stop = self._stops(st, loop, xi)
+            if stop and not whole:
+                xi, stop, sel = self._check_rest(st, loop, q_src, sel, f, g, xi)
+                whole = True
             if stop and whole:
-                if rule == "xtol":
-                    loop.stop = "xtol"
-                    break
-                loop.g, loop.iterations = exp_se3(xi) @ g, loop.iterations + 1
+                if self.stop != "xtol":
+                    loop.g, loop.iterations = exp_se3(xi) @ g, loop.iterations + 1
                 break
             loop.stop = "max_iter"                      # a stop on the selection is not final
-            if not (stop and rule == "xtol"):
-                loop.g, loop.iterations = exp_se3(xi) @ g, loop.iterations + 1
-            prev_g, prev_r, prev_xi = g, rn, xi
-            if stop:
-                sub, prev_r = None, np.inf               # check on the whole cloud next
-            elif whole:
-                sel, sub = selected(q_src, idx)
-                loop.selections.append(int(sel.size))
-                prev_r = np.inf
+            loop.g, loop.iterations = exp_se3(xi) @ g, loop.iterations + 1
+            # the next pass compares its residual with this one's only over the same points
+            prev_g, prev_r, prev_xi = g, np.inf if whole else rn, xi
+            if sel is None:
+                sel = Selection.of(q_src, idx)
+                loop.selections.append(sel.shape)
         return loop
+
+    def _stops(self, st: TemplateState, loop: "_Loop", xi: np.ndarray) -> bool:
+        """Whether the rule stops on update ``xi`` (sets ``loop.stop``)."""
+        if self.stop == "resolution":
+            return self._within_resolution(st, loop, xi)
+        if loop.step < self.xtol:
+            loop.stop = "xtol"
+            return True
+        return False
+
+    def _check_rest(self, st, loop, q_src, sel: "Selection", f, g, xi):
+        """A stop on the selection at pose ``g``: extract the rest there and decide on the
+        whole cloud's features, max(f, f_rest). Returns (xi, stop, the selection to go on)."""
+        f_rest, idx = self._counter.argmax(warp(sel.rest_points, g))
+        over = f_rest > f
+        if not over.any():
+            return xi, True, sel
+        r, rn = residual(np.maximum(f, f_rest), st.phi)
+        xi, loop.step = lk_solve(st.J_pinv, r)
+        loop.residuals[-1], loop.steps[-1], loop.stop = rn, loop.step, "max_iter"
+        loop.resolves += 1
+        if self._stops(st, loop, xi):
+            return xi, True, sel
+        grown = Selection.of(q_src, np.concatenate([sel.index, sel.rest[idx[over]]]))
+        loop.selections.append(grown.shape)
+        return xi, False, grown
 
     @staticmethod
     def _within_resolution(st: TemplateState, loop: "_Loop", xi: np.ndarray) -> bool:
@@ -531,7 +555,8 @@ class _Loop:
     noise_tests: int = 0
     residuals: list = field(default_factory=list)
     steps: list = field(default_factory=list)
-    selections: list = field(default_factory=list)     # passes="winners": points selected
+    selections: list = field(default_factory=list)     # passes="winners": Selection.shape
+    resolves: int = 0                                   # updates solved again on a check
 
 
 def centred(cloud: np.ndarray, center: bool = True) -> tuple[np.ndarray, np.ndarray]:
@@ -557,16 +582,48 @@ def lk_solve(J_pinv: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, float]:
     return xi, float(np.linalg.norm(xi))
 
 
-def selected(points: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(the distinct arg-max indices (M,), those points (M, 3)): what passes="winners" extracts."""
-    sel = np.unique(idx)
-    return sel, points[sel]
+@dataclass
+class Selection:
+    """What passes="winners" extracts: the distinct indices of ``k`` arg-max entries (``index``,
+    M) and those points (M, 3), and the other points of the cloud (``rest``, ``rest_points``)."""
+
+    index: np.ndarray
+    points: np.ndarray
+    rest: np.ndarray
+    rest_points: np.ndarray
+    k: int
+
+    @classmethod
+    def of(cls, points: np.ndarray, idx: np.ndarray) -> "Selection":
+        sel = np.unique(idx)
+        rest = np.setdiff1d(np.arange(len(points)), sel, assume_unique=True)
+        return cls(sel, points[sel], rest, points[rest], len(idx))
+
+    @property
+    def shape(self) -> dict:
+        """The shape of its host call (kind ``select``)."""
+        return {"k": self.k, "m": int(self.index.size), "n": int(self.index.size + self.rest.size)}
 
 
-def selections_of(sizes) -> list[int]:
-    """The points each selection picked, from a loop's extraction sizes ((points, arg-max) per
-    pass): an arg-max pass followed by a pass over fewer points selected those."""
-    return [int(b[0]) for a, b in zip(sizes, sizes[1:]) if a[1] and not b[1]]
+def loop_of(sizes, n: int, k: int) -> tuple[list[dict], int]:
+    """(the selections' shapes, the checks) of a passes="winners" loop on a source of ``n``
+    points and ``k`` features, from its extraction sizes ((points, arg-max) each), for a record
+    that keeps no more: a pass over fewer points after a whole arg-max pass selected them; an
+    arg-max extraction of fewer than n points is a check of the rest, and a pass over more
+    points after it grew the selection. The larger count where the sizes do not tell: each
+    check solved again, and a grown selection took k more indices."""
+    shapes, checks, m = [], 0, None
+    for i, (pts, arg) in enumerate(sizes):
+        nxt = sizes[i + 1][0] if i + 1 < len(sizes) else None
+        if arg and pts == n and nxt is not None and nxt < n:
+            m = nxt
+            shapes.append({"k": k, "m": m, "n": n})
+        elif arg and pts < n and m is not None:
+            checks += 1
+            if nxt is not None and nxt > m:
+                shapes.append({"k": m + k, "m": nxt, "n": n})
+                m = nxt
+    return shapes, checks
 
 
 def extraction_calls(n: int, k: int, calls: int, argmax: bool = False) -> list[HostCall]:
@@ -587,7 +644,7 @@ def template_host_calls(jacobian: str, n: int, k: int, center: bool = True, m: i
     nt = int(m) if subset else n                  # points of each further extraction
     out = [HostCall.of("center", n=n)] if center else []
     out += extraction_calls(n, k, 1, argmax=jacobian in ("analytic", "hybrid"))
-    out += [HostCall.of("select", k=k, m=nt)] if subset else []
+    out += [HostCall.of("select", k=k, m=nt, n=n)] if subset else []
     out += extraction_calls(nt, k, extra) if extra else []
     if jacobian in ("backward", "central"):
         out += [HostCall.of("warp", extra, n=n),
@@ -606,12 +663,12 @@ def template_host_calls(jacobian: str, n: int, k: int, center: bool = True, m: i
 def pass_host_calls(n: int, k: int, passes: int, updates: int, tests: int = 0,
                     center: bool = True, sizes=None, selections=()) -> tuple[HostCall, ...]:
     """The host's work of the LK loop on a source of ``n`` points, by kind: per pass the warp,
-    its extraction, the residual and the update; the ``updates`` applied; the residual rule's
-    ``tests``; the source's centring. ``sizes``: per pass (points, with the arg-max reply)
-    where they differ from (n, no arg-max) (passes="winners"), and ``selections`` the points
-    each of its selections picked."""
+    its extraction, the residual and the update (``passes`` solves); the ``updates`` applied;
+    the residual rule's ``tests``; the source's centring. ``sizes``: per extraction (points,
+    with the arg-max reply) where they differ from (n, no arg-max) (passes="winners"), and
+    ``selections`` the shape of each selection it made (:attr:`Selection.shape`)."""
     out = [HostCall.of("center", n=n)] if center else []
-    out += [HostCall.of("select", k=k, m=int(m)) for m in selections]
+    out += [HostCall.of("select", **shape) for shape in selections]
     groups: dict[tuple[int, bool], int] = {}
     for size in (sizes if sizes is not None else [(n, False)] * passes):
         groups[(int(size[0]), bool(size[1]))] = groups.get((int(size[0]), bool(size[1])), 0) + 1
