@@ -53,8 +53,8 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
                    help="stopping rule (auto: the format's resolution on the core)")
     p.add_argument("--passes", choices=("auto", "all", "winners"), default="auto",
                    help="which points the LK passes extract: all, or winners (after a pass "
-                        "over the whole source, only the points its max-pool selected, and the "
-                        "loop stops on a whole pass only); auto = winners where the core has "
+                        "over the whole source, only the points its max-pool selected; a stop "
+                        "is checked on the whole cloud); auto = winners where the core has "
                         "the arg-max reply, else all: the fastest on the board by `pnlk bench "
                         "time` (docs/results.md) (default)"),
     p.add_argument("--seed", type=int, default=0)

@@ -41,7 +41,7 @@ def add_parser(sub) -> None:
     p.add_argument("--passes", choices=PASSES, default="all",
                    help="PointNetLK passes: all (every pass extracts the whole source; default) "
                         "or winners (after a whole pass with the arg-max, only the points it "
-                        "selected; the loop stops on a whole pass; docs/registration.md)")
+                        "selected; a stop is checked on the whole cloud; docs/registration.md)")
     p.add_argument("--delta", type=float, default=1e-2,
                    help="PointNetLK finite-difference step (default 1e-2)")
     p.add_argument("--num-points", type=int, default=None, metavar="N",
