@@ -30,13 +30,13 @@ STOP_RULES = ("auto", "xtol", "resolution")
 #: Why the LK loop stopped (``RegistrationResult.stop``); ``rank``: J is zero, no pass ran. A
 #: degenerate input or a rank-deficient J also makes ``converged`` False (``reason`` says so).
 STOP_CODES = ("xtol", "resolution", "predicted", "residual", "max_iter", "rank")
-#: Source extractions (passes) = iterations + this, per stop code: the xtol pass applies no
-#: update, and a residual stop undoes the last update.
 #: Which points the passes extract: ``all`` (every pass, the whole source) or ``winners`` (a pass
 #: with the arg-max reply over the whole source, then passes over only the points it selected;
 #: a stop there is checked on the rest of the source at the same pose; the hybrid Jacobian's
 #: translated templates likewise extract only the template's selected points).
 PASSES = ("all", "winners")
+#: Source extractions (passes) = iterations + this, per stop code: the xtol pass applies no
+#: update, and a residual stop undoes the last update.
 PASSES_BEYOND_UPDATES = {"xtol": 1, "resolution": 0, "predicted": 0, "residual": 2,
                          "max_iter": 0, "rank": 0}
 
@@ -52,11 +52,14 @@ class _CountingExtractor:
             fn = extractor
         self._fn = fn
         self._argmax = getattr(extractor, "features_argmax", None)
-        self.calls = 0
         self.time_s = 0.0
         self.dim: int | None = None
         #: per extraction: (points, with the arg-max reply)
         self.sizes: list[tuple[int, bool]] = []
+
+    @property
+    def calls(self) -> int:
+        return len(self.sizes)
 
     def _check(self, phi) -> np.ndarray:
         phi = np.asarray(phi, dtype=np.float64)
@@ -73,7 +76,6 @@ class _CountingExtractor:
         try:
             phi = self._fn(points)
         finally:
-            self.calls += 1
             self.sizes.append((len(points), False))
             self.time_s += time.perf_counter() - t0
         return self._check(phi)
@@ -84,7 +86,6 @@ class _CountingExtractor:
         try:
             phi, idx = self._argmax(points)
         finally:
-            self.calls += 1
             self.sizes.append((len(points), True))
             self.time_s += time.perf_counter() - t0
         phi = self._check(phi)
@@ -409,23 +410,15 @@ class PointNetLK:
             loop.residuals.append(rn)
             xi, loop.step = lk_solve(st.J_pinv, r)
             loop.steps.append(loop.step)
-            if res_stop:
-                # the residual did not drop although the last update moved the features by
-                # less than their resolution (||J xi|| <= LSB sqrt(K)): noise, so undo it and
-                # stop. A large update that overshoots (large angles) does not count.
-                tested = rn >= prev_r and st.lsb is not None
-                loop.noise_tests += tested     # evaluations of ||J xi_prev|| (host work)
-                if tested and float(np.linalg.norm(st.J @ prev_xi)) <= st.lsb * np.sqrt(len(r)):
-                    loop.g, loop.stop = prev_g, "residual"
-                    loop.iterations -= 1
-                    break
-                if self._within_resolution(st, loop, xi):
+            if res_stop and self._noise(st, loop, rn, prev_r, prev_xi):
+                loop.g, loop.stop = prev_g, "residual"
+                loop.iterations -= 1
+                break
+            if self._stops(st, loop, xi):
+                if res_stop:
                     # the update is known, so applying it is free; only checking it is not
                     loop.g = exp_se3(xi) @ g
                     loop.iterations += 1
-                    break
-            elif loop.step < self.xtol:
-                loop.stop = "xtol"
                 break
             prev_g, prev_r, prev_xi = g, rn, xi
             loop.g = exp_se3(xi) @ g
@@ -455,12 +448,10 @@ class PointNetLK:
             loop.residuals.append(rn)
             xi, loop.step = lk_solve(st.J_pinv, r)
             loop.steps.append(loop.step)
-            if self.stop == "resolution" and not whole:
-                tested = rn >= prev_r and st.lsb is not None
-                loop.noise_tests += tested
-                if tested and float(np.linalg.norm(st.J @ prev_xi)) <= st.lsb * np.sqrt(len(r)):
-                    loop.g, loop.iterations, sel = prev_g, loop.iterations - 1, None
-                    continue                             # decide on a whole pass at that pose
+            if self.stop == "resolution" and not whole and self._noise(st, loop, rn, prev_r,
+                                                                         prev_xi):
+                loop.g, loop.iterations, sel = prev_g, loop.iterations - 1, None
+                continue                                 # decide on a whole pass at that pose
             stop = self._stops(st, loop, xi)
             if stop and not whole:
                 xi, stop, sel = self._check_rest(st, loop, q_src, sel, f, g, xi)
@@ -477,6 +468,17 @@ class PointNetLK:
                 sel = Selection.of(q_src, idx)
                 loop.selections.append(sel.shape)
         return loop
+
+    @staticmethod
+    def _noise(st: TemplateState, loop: "_Loop", rn: float, prev_r: float, prev_xi) -> bool:
+        """Rule ``resolution``: the residual did not drop although the last update moved the
+        features by less than their resolution (||J xi|| <= LSB sqrt(K)), so it was noise and
+        is undone. A large update that overshoots (large angles) does not count. Each
+        evaluation of ||J xi_prev|| is counted (host work)."""
+        tested = rn >= prev_r and st.lsb is not None
+        loop.noise_tests += tested
+        return bool(tested and float(np.linalg.norm(st.J @ prev_xi))
+                    <= st.lsb * np.sqrt(st.phi.shape[0]))
 
     def _stops(self, st: TemplateState, loop: "_Loop", xi: np.ndarray) -> bool:
         """Whether the rule stops on update ``xi`` (sets ``loop.stop``)."""
