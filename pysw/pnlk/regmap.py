@@ -127,16 +127,15 @@ class RegisterMap:
         return _lookup(self.ack_fields, name, "ack field")
 
     def error_name(self, code: int) -> str:
-        for e in self.errors:
-            if e.code == code:
-                return e.name
-        return f"UNKNOWN({code})"
+        e = self._error(code)
+        return e.name if e else f"UNKNOWN({code})"
 
     def error_doc(self, code: int) -> str:
-        for e in self.errors:
-            if e.code == code:
-                return e.doc
-        return "an error code this driver does not know"
+        e = self._error(code)
+        return e.doc if e else "an error code this driver does not know"
+
+    def _error(self, code: int) -> ErrorCode | None:
+        return next((e for e in self.errors if e.code == code), None)
 
     def readonly_offsets(self) -> list[int]:
         return [r.at(i) for r in self.registers if r.access == "ro" for i in range(r.count)]
