@@ -369,6 +369,9 @@ def test_cycle_model_of_the_paper_core():
     (["bench", "time", "--dma-width", "48"], "multiple of 32 bits"),
     (["eval", "variants", "--backend", "icp"], "--backend must be float, torch or fixed<W>"),
     (["eval", "variants", "--stops", "never"], "unknown ['never']"),
+    (["eval", "variants", "--variants", "hybrid"], "expected JACOBIAN:STOP[:PASSES]"),
+    (["eval", "variants", "--variants", "hybrid:resolution:some"],
+     "the passes are all or winners, got ['some']"),
 ])
 def test_bad_input(args, message, data_dir):
     assert_clean_error(pnlk(*args, check=False), message)
